@@ -1,0 +1,225 @@
+"""The ``handwrite`` command: parses arguments, calls the pipeline or a subcommand, prints.
+
+Exit status: 0 done; 2 bad input or usage; 3 a valid request that cannot be carried out;
+1 an internal fault. Errors print exactly one line ``handwrite: error: ...`` on stderr
+(with ``--debug`` a traceback follows it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import traceback
+from pathlib import Path
+from typing import Sequence
+
+SUBCOMMANDS = ("robots", "dataset", "train", "evaluate")
+VARIANTS = ("s-mnist", "awgn-19.0", "awgn-9.5", "mb", "rc-awgn")
+
+
+class UsageError(Exception):
+    """Bad command-line usage (exit status 2)."""
+
+    exit_code = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors become one-line :class:`UsageError` s."""
+
+    def error(self, message: str):  # noqa: D102 - argparse API
+        raise UsageError(message)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed >= 0, got {text!r}") from None
+    if v < 0 or v >= 2**32:
+        raise argparse.ArgumentTypeError(f"expected an integer seed in [0, 2^32), got {text!r}")
+    return v
+
+
+# --------------------------------------------------------------------------------------------
+# Parsers
+# --------------------------------------------------------------------------------------------
+
+
+def _main_parser() -> _Parser:
+    p = _Parser(
+        prog="handwrite",
+        description="A robot arm writes the digit it sees. Subcommands: robots, dataset, train, evaluate "
+        "(`handwrite SUBCOMMAND --help`).",
+    )
+    p.add_argument("image", metavar="IMAGE", help="PNG/JPEG/BMP/TIFF of a handwritten digit or number")
+    p.add_argument("--robot", default="iiwa", help="robot arm: iiwa, panda or ur5e (default iiwa)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default handwrite-out/<image stem>/)")
+    p.add_argument("--model", type=Path, default=None, help="model file (default: the shipped model)")
+    p.add_argument("--no-sim", action="store_true", help="stop after planning (no simulation, no recording)")
+    p.add_argument("--no-record", action="store_true", help="simulate but write no recording.html")
+    p.add_argument("--rate", type=_positive_float, default=100.0, help="joints.csv sample rate in Hz (default 100)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed for every random choice of the run (default 0)")
+    p.add_argument("--height-mm", type=_positive_float, default=None,
+                   help="height of a digit on the paper in mm (default: the robot's setting)")
+    p.add_argument("--debug", action="store_true", help="tracebacks and details on errors")
+    return p
+
+
+def _robots_parser() -> _Parser:
+    p = _Parser(prog="handwrite robots", description="List the robot arms and their joint limits.")
+    p.add_argument("--json", action="store_true", help="print one JSON object keyed by robot name")
+    p.add_argument("--debug", action="store_true")
+    return p
+
+
+def _dataset_parser() -> _Parser:
+    p = _Parser(prog="handwrite dataset", description="Generate a synthetic digit dataset (.npz).")
+    p.add_argument("--variant", required=True, choices=VARIANTS, help="which of the five sets")
+    p.add_argument("--per-digit", type=_positive_int, required=True, help="samples per digit 0-9")
+    p.add_argument("--seed", type=_seed, required=True, help="random seed (same seed, same file)")
+    p.add_argument("--out", type=Path, required=True, help="output .npz file")
+    p.add_argument("--preview", type=Path, default=None, help="also write a PNG grid of images and paths")
+    p.add_argument("--debug", action="store_true")
+    return p
+
+
+# --------------------------------------------------------------------------------------------
+# Commands
+# --------------------------------------------------------------------------------------------
+
+
+def _cmd_robots(argv: Sequence[str]) -> int:
+    args = _robots_parser().parse_args(argv)
+    from robots.registry import get_robot, robot_names
+
+    specs = {name: get_robot(name) for name in robot_names()}
+    if args.json:
+        print(json.dumps({name: spec.summary_dict() for name, spec in specs.items()}, indent=2))
+        return 0
+    for name, spec in specs.items():
+        print(spec.summary_text())
+    return 0
+
+
+def _cmd_dataset(argv: Sequence[str]) -> int:
+    args = _dataset_parser().parse_args(argv)
+    from handwriting.datasets import make_dataset, save_dataset, save_preview
+
+    _check_output_file(args.out)
+    if args.preview is not None:
+        _check_output_file(args.preview)
+    ds = make_dataset(args.variant, per_digit=args.per_digit, seed=args.seed, progress=True)
+    save_dataset(ds, args.out)
+    msg = f"wrote {args.out} ({len(ds.labels)} samples, variant {args.variant}, seed {args.seed})"
+    if args.preview is not None:
+        save_preview(ds, args.preview)
+        msg += f"; preview {args.preview}"
+    print(msg)
+    return 0
+
+
+def _cmd_train(argv: Sequence[str]) -> int:
+    from handwriting.train import cli_train
+
+    return cli_train(argv, _Parser)
+
+
+def _cmd_evaluate(argv: Sequence[str]) -> int:
+    from handwriting.evaluate import cli_evaluate
+
+    return cli_evaluate(argv, _Parser)
+
+
+def _cmd_main(argv: Sequence[str]) -> int:
+    args = _main_parser().parse_args(argv)
+    from handwriting.pipeline import RunConfig, run
+
+    cfg = RunConfig(
+        image=Path(args.image),
+        robot=args.robot,
+        out=args.out,
+        model=args.model,
+        simulate=not args.no_sim,
+        record=not (args.no_record or args.no_sim),
+        rate_hz=args.rate,
+        seed=args.seed,
+        height_mm=args.height_mm,
+        verbose=True,
+    )
+    result = run(cfg)
+    print(result.summary())
+    return 0
+
+
+def _check_output_file(path: Path) -> None:
+    """Refuse an output file path that is a folder or whose parent cannot be written."""
+    from handwriting.errors import OutputError
+
+    if path.is_dir():
+        raise OutputError(f"output path {str(path)!r} is a folder, expected a file")
+    parent = path.parent if str(path.parent) else Path(".")
+    if parent.exists() and not parent.is_dir():
+        raise OutputError(f"cannot write {str(path)!r}: {str(parent)!r} is not a folder")
+    if parent.exists() and not os.access(parent, os.W_OK):
+        raise OutputError(f"cannot write {str(path)!r}: folder {str(parent)!r} is not writable")
+
+
+COMMANDS = {"robots": _cmd_robots, "dataset": _cmd_dataset, "train": _cmd_train, "evaluate": _cmd_evaluate}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``handwrite`` console script; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        if argv and argv[0] in COMMANDS:
+            return COMMANDS[argv[0]](argv[1:])
+        return _cmd_main(argv)
+    except KeyboardInterrupt:
+        print("handwrite: error: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the one place where every error becomes an exit status
+        code = getattr(exc, "exit_code", None)
+        if not isinstance(code, int):
+            if isinstance(exc, MemoryError):
+                code, text = 3, "out of memory"
+            else:
+                code, text = 1, f"internal error: {type(exc).__name__}: {exc}"
+        else:
+            text = str(exc)
+        text = " ".join(text.split()) or type(exc).__name__
+        print(f"handwrite: error: {text}", file=sys.stderr)
+        if debug:
+            traceback.print_exc()
+        return code
+
+
+def console_main() -> None:  # pragma: no cover - thin wrapper
+    sys.exit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

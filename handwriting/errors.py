@@ -1,0 +1,49 @@
+"""Typed exceptions of the ``handwriting`` package.
+
+Every exception carries an ``exit_code`` class attribute that the command line maps to its
+exit status (2: bad input or usage, 3: valid request that cannot be carried out).
+"""
+
+from __future__ import annotations
+
+
+class HandwriteError(Exception):
+    """Base class of every error raised by :mod:`handwriting`."""
+
+    exit_code = 2
+
+
+class ImageError(HandwriteError, ValueError):
+    """An input image that cannot be used: missing, unreadable, not an image, too large, blank."""
+
+
+class ImageNotFoundError(ImageError, FileNotFoundError):
+    """The image path does not exist or is not a regular file."""
+
+
+class NotAnImageError(ImageError):
+    """The file exists but is empty, truncated or not a decodable image."""
+
+
+class ImageTooLargeError(ImageError):
+    """The image is absurdly large (refused from its header, before decoding)."""
+
+
+class BlankImageError(ImageError):
+    """The image holds no ink: a blank page or a constant image, or too small to hold a digit."""
+
+
+class NoDigitsError(ImageError):
+    """Nothing digit-like was found in the image."""
+
+
+class DatasetError(HandwriteError):
+    """A dataset file is missing or malformed, or a dataset request is invalid."""
+
+
+class ModelError(HandwriteError):
+    """A model file is missing, malformed or incompatible."""
+
+
+class OutputError(HandwriteError):
+    """The output location cannot be used (a file where a folder is needed, not writable)."""
