@@ -1,0 +1,527 @@
+"""Image-to-motion networks (IMEDNet, CIMEDNet), the parameter scaler, and model files.
+
+Networks map a batch of 40 x 40 images (white ink on black, float32 in [0, 1]) to the 54 scaled
+DMP parameters the authors train on: the 50 weights, goal (x, y) and start (x, y); tau is fixed
+(3 s, the DMP configuration's ``tau``) and re-inserted by :class:`HandwritingModel`.
+
+* :class:`IMEDNet`: fully connected 1600-1500-1300-1000-600-200-20-35-54, tanh hidden layers,
+  linear output, Xavier-uniform weights and zero biases (the authors' code).
+* :class:`CIMEDNet`: two 5 x 5 convolutions (1 -> 10 -> 20 channels, the layers of an MNIST
+  digit classifier, :mod:`handwriting.mnist`), then fully connected 600-200-20-35-54.
+  ``pooling=True`` puts a 2 x 2 max-pooling and a ReLU after each convolution, as the
+  classifier had (980 features, ~0.7 M parameters); ``pooling=False`` is the authors' exact
+  encoder, no pooling and no activation after the convolutions (20480 features, 12.4 M
+  parameters).
+
+A model file (:func:`save_model`, :func:`load_model`) is one ``torch.save`` dictionary of plain
+values (strings, numbers, lists, tensors), loadable with ``torch.load(weights_only=True)``:
+architecture name and keyword arguments, state dict, parameter scaler, DMP constants, a
+description of the training data and the measured metrics.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+from handwriting import dmp as dmpmod
+from handwriting.dmp import DMPConfig
+from handwriting.errors import ImageError, ModelError
+
+__all__ = [
+    "IMEDNet",
+    "CIMEDNet",
+    "ARCHITECTURES",
+    "build_network",
+    "count_parameters",
+    "ParamScaler",
+    "HandwritingModel",
+    "save_model",
+    "load_model",
+    "default_model_path",
+    "MODEL_FORMAT",
+]
+
+MODEL_FORMAT = "handwrite-model"
+MODEL_FORMAT_VERSION = 1
+IMAGE_SIZE = 40
+N_OUT = 54  # 55 DMP parameters without tau
+
+_ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "gelu": nn.GELU, "silu": nn.SiLU, "elu": nn.ELU}
+
+
+def _activation(name: str) -> nn.Module:
+    try:
+        return _ACTIVATIONS[name]()
+    except KeyError:
+        raise ModelError(f"unknown activation {name!r} (choose from {', '.join(sorted(_ACTIVATIONS))})") from None
+
+
+def _mlp(
+    n_in: int,
+    hidden: Sequence[int],
+    n_out: int,
+    activation: str,
+    dropout: float,
+    batchnorm: bool,
+    dropout_layers: int | None,
+) -> nn.Sequential:
+    """Fully connected layers ``n_in -> hidden... -> n_out`` (activation after each hidden layer).
+
+    Dropout follows the first ``dropout_layers`` hidden layers (all when None)."""
+    layers: list[nn.Module] = []
+    prev = n_in
+    for i, h in enumerate(hidden):
+        layers.append(nn.Linear(prev, h))
+        if batchnorm:
+            layers.append(nn.BatchNorm1d(h))
+        layers.append(_activation(activation))
+        if dropout > 0 and (dropout_layers is None or i < dropout_layers):
+            layers.append(nn.Dropout(dropout))
+        prev = h
+    layers.append(nn.Linear(prev, n_out))
+    return nn.Sequential(*layers)
+
+
+def _xavier_init(module: nn.Module) -> None:
+    for m in module.modules():
+        if isinstance(m, (nn.Linear, nn.Conv2d)):
+            nn.init.xavier_uniform_(m.weight)
+            if m.bias is not None:
+                nn.init.zeros_(m.bias)
+
+
+def _as_nchw(x: torch.Tensor) -> torch.Tensor:
+    if x.ndim == 3:
+        x = x[:, None]
+    if x.ndim != 4 or x.shape[1] != 1 or x.shape[2] != IMAGE_SIZE or x.shape[3] != IMAGE_SIZE:
+        raise ImageError(f"expected images of shape (N, 40, 40) or (N, 1, 40, 40), got {tuple(x.shape)}")
+    return x
+
+
+class IMEDNet(nn.Module):
+    """Fully connected image-to-motion encoder-decoder.
+
+    Parameters
+    ----------
+    hidden : sequence of int
+        Hidden layer sizes (default the authors' 1500, 1300, 1000, 600, 200, 20, 35).
+    activation : str
+        Hidden activation (``"tanh"`` as the authors; ``"relu"``, ``"gelu"``, ``"silu"``, ``"elu"``).
+    dropout : float
+        Dropout after the encoder's hidden layers (0 = none).
+    batchnorm : bool
+        BatchNorm before each hidden activation.
+
+    Input (N, 40, 40) or (N, 1, 40, 40) float32; output (N, 54) scaled DMP parameters.
+    """
+
+    def __init__(
+        self,
+        hidden: Sequence[int] = (1500, 1300, 1000, 600, 200, 20, 35),
+        activation: str = "tanh",
+        dropout: float = 0.0,
+        batchnorm: bool = False,
+    ):
+        super().__init__()
+        self.hidden = tuple(int(h) for h in hidden)
+        # Dropout only in the wide encoder layers, not around the 20-unit bottleneck.
+        n_wide = sum(1 for h in self.hidden if h > 35)
+        self.mlp = _mlp(IMAGE_SIZE * IMAGE_SIZE, self.hidden, N_OUT, activation, dropout, batchnorm, n_wide)
+        _xavier_init(self)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = _as_nchw(x)
+        return self.mlp(x.flatten(1))
+
+
+class ConvEncoder(nn.Module):
+    """The two convolutions shared with the MNIST classifier (:mod:`handwriting.mnist`).
+
+    ``pooling=True``: conv -> 2x2 max-pool -> ReLU, twice (40 -> 36 -> 18 -> 14 -> 7: 980 features).
+    ``pooling=False``: conv, conv with no pooling and the activation ``conv_activation``
+    (``"none"`` as in the authors' code: 40 -> 36 -> 32, 20480 features).
+    """
+
+    def __init__(self, pooling: bool = True, conv_activation: str | None = None):
+        super().__init__()
+        self.pooling = bool(pooling)
+        self.conv_activation = conv_activation or ("relu" if pooling else "none")
+        self.conv1 = nn.Conv2d(1, 10, kernel_size=5)
+        self.conv2 = nn.Conv2d(10, 20, kernel_size=5)
+        if self.conv_activation != "none":
+            self.act = _activation(self.conv_activation)
+        else:
+            self.act = nn.Identity()
+
+    @property
+    def n_features(self) -> int:
+        s = IMAGE_SIZE
+        s = (s - 4) // 2 if self.pooling else s - 4
+        s = (s - 4) // 2 if self.pooling else s - 4
+        return 20 * s * s
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = self.conv1(x)
+        if self.pooling:
+            x = nn.functional.max_pool2d(x, 2)
+        x = self.act(x)
+        x = self.conv2(x)
+        if self.pooling:
+            x = nn.functional.max_pool2d(x, 2)
+        x = self.act(x)
+        return x.flatten(1)
+
+
+class CIMEDNet(nn.Module):
+    """Convolutional image-to-motion encoder-decoder.
+
+    Parameters
+    ----------
+    pooling : bool
+        Max-pooling after each convolution (~0.7 M parameters) or none (the authors' 12.4 M).
+    hidden : sequence of int
+        Fully connected sizes after the convolutions (default 600, 200, 20, 35).
+    activation : str
+        Activation of the fully connected hidden layers (``"tanh"`` as the authors).
+    conv_activation : str, optional
+        Activation after the convolutions (default ReLU with pooling, none without).
+    dropout : float
+        Dropout after the wide fully connected layers (0 = none).
+    batchnorm : bool
+        BatchNorm before each fully connected hidden activation.
+
+    Input (N, 40, 40) or (N, 1, 40, 40) float32; output (N, 54) scaled DMP parameters.
+    """
+
+    def __init__(
+        self,
+        pooling: bool = True,
+        hidden: Sequence[int] = (600, 200, 20, 35),
+        activation: str = "tanh",
+        conv_activation: str | None = None,
+        dropout: float = 0.0,
+        batchnorm: bool = False,
+    ):
+        super().__init__()
+        self.encoder = ConvEncoder(pooling, conv_activation)
+        self.hidden = tuple(int(h) for h in hidden)
+        n_wide = sum(1 for h in self.hidden if h > 35)
+        self.mlp = _mlp(self.encoder.n_features, self.hidden, N_OUT, activation, dropout, batchnorm, n_wide)
+        _xavier_init(self)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.mlp(self.encoder(_as_nchw(x)))
+
+    def conv_parameters(self) -> list[nn.Parameter]:
+        """The convolution weights and biases (frozen in the "frozen" regime)."""
+        return list(self.encoder.parameters())
+
+    def load_conv_from(self, state: Mapping[str, torch.Tensor]) -> None:
+        """Copy ``conv1.*`` and ``conv2.*`` tensors (e.g. from an MNIST classifier's state dict)."""
+        sub = {k: v for k, v in state.items() if k.split(".")[0] in ("conv1", "conv2")}
+        missing = {"conv1.weight", "conv1.bias", "conv2.weight", "conv2.bias"} - set(sub)
+        if missing:
+            raise ModelError(f"pre-trained state lacks {', '.join(sorted(missing))}")
+        self.encoder.load_state_dict(sub, strict=False)
+
+
+ARCHITECTURES: dict[str, type[nn.Module]] = {"imednet": IMEDNet, "cimednet": CIMEDNet}
+
+
+def build_network(arch: str, **kwargs: Any) -> nn.Module:
+    """Instantiate ``arch`` (``"imednet"`` or ``"cimednet"``) with keyword arguments."""
+    try:
+        cls = ARCHITECTURES[arch]
+    except KeyError:
+        raise ModelError(f"unknown architecture {arch!r} (choose from {', '.join(ARCHITECTURES)})") from None
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ModelError(f"bad arguments for {arch}: {exc}") from None
+
+
+def count_parameters(net: nn.Module, trainable_only: bool = False) -> int:
+    """Number of scalar parameters (all, or only those with ``requires_grad``)."""
+    return sum(p.numel() for p in net.parameters() if p.requires_grad or not trainable_only)
+
+
+# --------------------------------------------------------------------------------------------
+# Parameter scaling
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class ParamScaler:
+    """Min-max scaling of the 54 trained DMP parameters to [-1, 1] (the authors' scheme).
+
+    The 50 weights share one min/max; goal x, goal y, start x, start y each have their own.
+
+    Attributes
+    ----------
+    lo, hi : (54,) float64 arrays
+        Per-entry minimum and maximum (the shared values repeated over the weights).
+    tau : float
+        The fixed duration re-inserted on the way back (s).
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    tau: float = 3.0
+
+    @classmethod
+    def fit(cls, params: np.ndarray, cfg: DMPConfig = dmpmod.DEFAULT) -> "ParamScaler":
+        """From (B, 55) training parameters."""
+        p = np.asarray(params, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != cfg.n_params or len(p) == 0:
+            raise ValueError(f"expected (B, {cfg.n_params}) parameters with B > 0, got {p.shape}")
+        q = drop_tau(p, cfg)
+        nw = 2 * cfg.n_basis
+        lo = q.min(axis=0)
+        hi = q.max(axis=0)
+        lo[:nw] = q[:, :nw].min()
+        hi[:nw] = q[:, :nw].max()
+        span = hi - lo
+        tiny = span < 1e-9
+        lo[tiny] -= 0.5
+        hi[tiny] += 0.5
+        return cls(lo, hi, float(cfg.tau))
+
+    def to_dict(self) -> dict:
+        return {"lo": [float(v) for v in self.lo], "hi": [float(v) for v in self.hi], "tau": float(self.tau)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "ParamScaler":
+        lo = np.asarray(d["lo"], dtype=np.float64)
+        hi = np.asarray(d["hi"], dtype=np.float64)
+        if lo.shape != (N_OUT,) or hi.shape != (N_OUT,) or not np.all(hi > lo):
+            raise ValueError("scaler needs lo < hi, 54 values each")
+        return cls(lo, hi, float(d["tau"]))
+
+    def scale(self, params: np.ndarray, cfg: DMPConfig = dmpmod.DEFAULT) -> np.ndarray:
+        """(B, 55) DMP parameters -> (B, 54) scaled values in [-1, 1] on the training range."""
+        q = drop_tau(np.asarray(params, dtype=np.float64), cfg)
+        return 2.0 * (q - self.lo) / (self.hi - self.lo) - 1.0
+
+    def unscale(self, scaled: np.ndarray, cfg: DMPConfig = dmpmod.DEFAULT) -> np.ndarray:
+        """(B, 54) scaled values -> (B, 55) DMP parameters (tau re-inserted)."""
+        s = np.asarray(scaled, dtype=np.float64)
+        q = (s + 1.0) * 0.5 * (self.hi - self.lo) + self.lo
+        return insert_tau(q, self.tau, cfg)
+
+    def unscale_torch(self, scaled: torch.Tensor, cfg: DMPConfig = dmpmod.DEFAULT) -> torch.Tensor:
+        """Differentiable :meth:`unscale`: (B, 54) tensor -> (B, 55) tensor."""
+        lo = torch.as_tensor(self.lo, dtype=scaled.dtype, device=scaled.device)
+        hi = torch.as_tensor(self.hi, dtype=scaled.dtype, device=scaled.device)
+        q = (scaled + 1.0) * 0.5 * (hi - lo) + lo
+        nw = 2 * cfg.n_basis
+        tau = torch.full_like(q[:, :1], self.tau)
+        return torch.cat([q[:, :nw], tau, q[:, nw:]], dim=1)
+
+
+def drop_tau(params: np.ndarray, cfg: DMPConfig = dmpmod.DEFAULT) -> np.ndarray:
+    """(B, 55) -> (B, 54) without the tau column."""
+    nw = 2 * cfg.n_basis
+    return np.concatenate([params[:, :nw], params[:, nw + 1 :]], axis=1)
+
+
+def insert_tau(q: np.ndarray, tau: float, cfg: DMPConfig = dmpmod.DEFAULT) -> np.ndarray:
+    """(B, 54) -> (B, 55) with a constant tau column."""
+    nw = 2 * cfg.n_basis
+    return np.concatenate([q[:, :nw], np.full((len(q), 1), float(tau)), q[:, nw:]], axis=1)
+
+
+# --------------------------------------------------------------------------------------------
+# The user-facing model
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class HandwritingModel:
+    """A trained network with everything needed to turn images into DMPs.
+
+    Always in eval mode on the CPU. Build with :func:`load_model` or from training.
+
+    Attributes
+    ----------
+    net : torch.nn.Module
+        The network (outputs 54 scaled parameters).
+    arch : str
+        ``"imednet"`` or ``"cimednet"``.
+    arch_kwargs : dict
+        Keyword arguments of the network's constructor.
+    scaler : ParamScaler
+    dmp_config : DMPConfig
+    info : dict
+        Training data description, training settings and measured metrics (plain values).
+    """
+
+    net: nn.Module
+    arch: str
+    arch_kwargs: dict
+    scaler: ParamScaler
+    dmp_config: DMPConfig = field(default_factory=DMPConfig)
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.net.eval()
+
+    def _batch(self, images: np.ndarray) -> tuple[torch.Tensor, bool]:
+        x = np.asarray(images, dtype=np.float32)
+        single = x.ndim == 2
+        if single:
+            x = x[None]
+        if x.ndim != 3 or x.shape[1:] != (IMAGE_SIZE, IMAGE_SIZE):
+            raise ImageError(f"expected preprocessed images of shape (N, 40, 40) or (40, 40), got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ImageError("images contain NaN or infinite values")
+        return torch.from_numpy(np.ascontiguousarray(x)), single
+
+    @torch.no_grad()
+    def predict_scaled(self, images: np.ndarray, batch_size: int = 1024) -> np.ndarray:
+        """(N, 40, 40) -> (N, 54) network outputs (scaled parameters)."""
+        x, _ = self._batch(images)
+        self.net.eval()
+        outs = [self.net(x[i : i + batch_size]).double().numpy() for i in range(0, len(x), batch_size)]
+        return np.concatenate(outs) if outs else np.zeros((0, N_OUT))
+
+    def predict_dmp(self, images: np.ndarray, batch_size: int = 1024) -> np.ndarray:
+        """DMP parameters of each image.
+
+        Parameters
+        ----------
+        images : (N, 40, 40) float32 array (or one (40, 40) image)
+            Preprocessed network inputs (:func:`handwriting.preprocess`), white ink on black.
+
+        Returns
+        -------
+        (N, 55) float64 array (or (55,) for one image) in network-input pixels, tau in s.
+        """
+        single = np.ndim(images) == 2
+        p = self.scaler.unscale(self.predict_scaled(images, batch_size), self.dmp_config)
+        return p[0] if single else p
+
+    def predict_trajectories(self, images: np.ndarray, batch_size: int = 1024) -> np.ndarray:
+        """Pen paths of each image: (N, 40, 40) -> (N, 301, 2) pixel coordinates (x right, y down).
+
+        The DMP's accurate (RK4) roll-out at t_k = k tau / 300; (301, 2) for one (40, 40) image.
+        """
+        return dmpmod.rollout(self.predict_dmp(images, batch_size), self.dmp_config)
+
+    @property
+    def n_parameters(self) -> int:
+        return count_parameters(self.net)
+
+    def to_file_dict(self) -> dict:
+        """The plain dictionary written by :func:`save_model`."""
+        return {
+            "format": MODEL_FORMAT,
+            "version": MODEL_FORMAT_VERSION,
+            "arch": self.arch,
+            "arch_kwargs": _plain(self.arch_kwargs),
+            "state_dict": {k: v.detach().cpu().clone() for k, v in self.net.state_dict().items()},
+            "scaler": self.scaler.to_dict(),
+            "dmp_config": self.dmp_config.to_dict(),
+            "info": _plain(self.info),
+        }
+
+    @classmethod
+    def from_file_dict(cls, d: Mapping[str, Any], source: str = "model") -> "HandwritingModel":
+        if not isinstance(d, Mapping) or d.get("format") != MODEL_FORMAT:
+            raise ModelError(f"{source} is not a handwrite model file")
+        if int(d.get("version", -1)) > MODEL_FORMAT_VERSION:
+            raise ModelError(f"{source} has model format version {d.get('version')}, this package reads up to {MODEL_FORMAT_VERSION}")
+        try:
+            arch = str(d["arch"])
+            kwargs = dict(d["arch_kwargs"])
+            net = build_network(arch, **kwargs)
+            net.load_state_dict(d["state_dict"])
+            scaler = ParamScaler.from_dict(d["scaler"])
+            cfg = DMPConfig.from_dict(dict(d["dmp_config"]))
+        except ModelError as exc:
+            raise ModelError(f"{source}: {exc}") from None
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            text = " ".join(str(exc).split())[:200]
+            raise ModelError(f"{source} is malformed: {type(exc).__name__}: {text}") from None
+        for p in net.parameters():
+            p.requires_grad_(False)
+        return cls(net, arch, kwargs, scaler, cfg, dict(d.get("info", {})))
+
+
+def _plain(v: Any) -> Any:
+    """Convert to plain, ``weights_only``-loadable values (tuples -> lists, NumPy -> Python)."""
+    if isinstance(v, Mapping):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, Path):
+        return str(v)
+    if v is None or isinstance(v, (str, int, float, bool, torch.Tensor)):
+        return v
+    raise TypeError(f"cannot store a value of type {type(v).__name__} in a model file")
+
+
+def default_model_path() -> Path:
+    """The shipped model file, ``handwriting/weights/default.pt``."""
+    return Path(__file__).resolve().parent / "weights" / "default.pt"
+
+
+def atomic_torch_save(obj: Any, path: Path | str) -> None:
+    """``torch.save`` to a temporary file in the same folder, then rename over ``path``."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            torch.save(obj, fh)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def save_model(model: HandwritingModel, path: Path | str) -> Path:
+    """Write ``model`` to ``path`` atomically (temporary name in the same folder, then rename)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ModelError(f"model path {str(path)!r} is a folder, expected a file")
+    atomic_torch_save(model.to_file_dict(), path)
+    return path
+
+
+def load_model(path: Path | str | None = None) -> HandwritingModel:
+    """Load a model file (default: the shipped ``handwriting/weights/default.pt``).
+
+    Raises
+    ------
+    ModelError
+        The file is missing, unreadable, not a model file, or inconsistent.
+    """
+    p = default_model_path() if path is None else Path(path)
+    name = f"model file {str(p)!r}"
+    if not p.exists():
+        hint = " (the shipped model is missing: reinstall the package)" if path is None else ""
+        raise ModelError(f"{name} does not exist{hint}")
+    if not p.is_file():
+        raise ModelError(f"{name} is not a regular file")
+    try:
+        d = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure is a malformed file
+        text = " ".join(str(exc).split())[:160]
+        raise ModelError(f"{name} cannot be read as a model ({type(exc).__name__}: {text})") from None
+    return HandwritingModel.from_file_dict(d, name)
