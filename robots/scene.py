@@ -1,0 +1,270 @@
+"""Arm + pen + table (+ paper) in one Drake MultibodyPlant.
+
+:func:`build_scene` is used by the planners (continuous plant, no table) and by the simulation
+(discrete plant with contact, and again without the table as the controller's plant).
+
+Contact design (for the simulation):
+
+* The only collision geometry that can touch anything is a small sphere at the pen tip (its
+  lowest point is the tip) and the paper, a thin box on the table. Point contact, compliant:
+  both carry the same :class:`ContactSettings` material (stiffness set so the pair's combined
+  stiffness is ``point_stiffness``). Hydroelastic contact is not used.
+* The arm keeps its collision primitives (useful for proximity queries), but collisions are
+  filtered between every pair of arm and pen geometries and between the arm and the table or
+  paper, and between the pen and the table. So the one unfiltered pair is pen tip vs paper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import (
+    AddContactMaterial,
+    Box,
+    CollisionFilterDeclaration,
+    Cylinder,
+    GeometryId,
+    GeometrySet,
+    ProximityProperties,
+    SceneGraph,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import (
+    AddMultibodyPlantSceneGraph,
+    ContactModel,
+    CoulombFriction,
+    MultibodyPlant,
+)
+from pydrake.multibody.tree import FixedOffsetFrame, Frame, ModelInstanceIndex, RigidBody, SpatialInertia
+from pydrake.systems.framework import DiagramBuilder
+
+from robots.registry import RobotSpec
+
+__all__ = ["ContactSettings", "Scene", "build_scene", "PEN_TIP_FRAME", "PEN_BODY"]
+
+PEN_BODY = "pen"
+PEN_TIP_FRAME = "pen_tip"
+
+PEN_RGBA = (0.08, 0.12, 0.45, 1.0)
+PEN_TIP_RGBA = (0.05, 0.05, 0.05, 1.0)
+TABLE_RGBA = (0.62, 0.47, 0.32, 1.0)
+PAPER_RGBA = (0.97, 0.97, 0.95, 1.0)
+
+
+@dataclass(frozen=True)
+class ContactSettings:
+    """Compliant point contact between the pen tip and the paper.
+
+    Attributes
+    ----------
+    point_stiffness : float
+        Combined stiffness of the tip-paper pair (N/m).
+    hunt_crossley_dissipation : float
+        Hunt-Crossley dissipation (s/m).
+    friction : tuple[float, float]
+        Static and dynamic Coulomb friction of the pair.
+    paper_margin_m : float
+        Extra paper around the writing area on each side (m).
+    """
+
+    point_stiffness: float = 5.0e3
+    hunt_crossley_dissipation: float = 20.0
+    friction: tuple[float, float] = (0.3, 0.25)
+    paper_margin_m: float = 0.02
+
+
+@dataclass
+class Scene:
+    """The plant of one robot scene and the handles the planners and the simulation use.
+
+    Attributes
+    ----------
+    spec : RobotSpec
+    builder : DiagramBuilder
+        The builder the plant and scene graph were added to (not yet built).
+    plant : MultibodyPlant
+    scene_graph : SceneGraph
+    arm : ModelInstanceIndex
+        The arm's model instance (the pen body belongs to it; positions = the arm's joints).
+    flange_frame, pen_tip_frame : Frame
+        The flange and the pen-tip frame (tip frame z along the pen, pointing away from the
+        flange).
+    pen_body : RigidBody
+    tip_geometry : GeometryId or None
+        The contact sphere at the pen tip (None without ``with_contact``).
+    table_body : RigidBody or None
+        The table (welded to the world), when built ``with_table``.
+    paper_geometry : GeometryId or None
+        The paper's collision box, when built ``with_table``.
+    paper_z : float
+        Height of the paper surface (m).
+    contact : ContactSettings
+    """
+
+    spec: RobotSpec
+    builder: DiagramBuilder
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    arm: ModelInstanceIndex
+    flange_frame: Frame
+    pen_tip_frame: Frame
+    pen_body: RigidBody
+    tip_geometry: GeometryId | None
+    table_body: RigidBody | None
+    paper_geometry: GeometryId | None
+    paper_z: float
+    contact: ContactSettings = field(default_factory=ContactSettings)
+
+
+def _contact_properties(contact: ContactSettings) -> ProximityProperties:
+    props = ProximityProperties()
+    # Point contact combines stiffnesses in series: k = k1 k2 / (k1 + k2); equal halves of
+    # twice the target give the target.
+    AddContactMaterial(
+        dissipation=contact.hunt_crossley_dissipation,
+        point_stiffness=2.0 * contact.point_stiffness,
+        friction=CoulombFriction(*contact.friction),
+        properties=props,
+    )
+    return props
+
+
+def _add_pen(plant: MultibodyPlant, spec: RobotSpec, arm: ModelInstanceIndex, flange: Frame,
+             contact: ContactSettings | None) -> tuple[RigidBody, Frame, GeometryId | None]:
+    pen = spec.pen
+    inertia = SpatialInertia.SolidCylinderWithMassAboutEnd(pen.mass_kg, pen.radius_m, pen.length_m, [0.0, 0.0, 1.0])
+    body = plant.AddRigidBody(PEN_BODY, arm, inertia)
+    plant.WeldFrames(flange, body.body_frame(), RigidTransform())
+    tip = plant.AddFrame(FixedOffsetFrame(PEN_TIP_FRAME, body.body_frame(), RigidTransform([0.0, 0.0, pen.length_m])))
+    tip_geometry = None
+    if plant.geometry_source_is_registered():
+        cone = min(0.015, 0.5 * pen.length_m)
+        barrel = pen.length_m - cone
+        plant.RegisterVisualGeometry(body, RigidTransform([0, 0, 0.5 * barrel]), Cylinder(pen.radius_m, barrel),
+                                     "pen_barrel", np.array(PEN_RGBA))
+        plant.RegisterVisualGeometry(body, RigidTransform([0, 0, barrel + 0.5 * cone]),
+                                     Cylinder(0.4 * pen.radius_m, cone), "pen_nib", np.array(PEN_TIP_RGBA))
+        centre = RigidTransform([0.0, 0.0, pen.length_m - pen.tip_radius_m])
+        plant.RegisterVisualGeometry(body, centre, Sphere(pen.tip_radius_m), "pen_tip_visual", np.array(PEN_TIP_RGBA))
+        if contact is not None:
+            tip_geometry = plant.RegisterCollisionGeometry(body, centre, Sphere(pen.tip_radius_m), "pen_tip_collision",
+                                                           _contact_properties(contact))
+    return body, tip, tip_geometry
+
+
+def _add_table(plant: MultibodyPlant, spec: RobotSpec, contact: ContactSettings) -> tuple[RigidBody, GeometryId | None]:
+    table = spec.table
+    instance = plant.AddModelInstance("table")
+    body = plant.AddRigidBody("table", instance, SpatialInertia.SolidBoxWithMass(20.0, 1.0, 1.0, table.thickness_m))
+    plant.WeldFrames(plant.world_frame(), body.body_frame(), RigidTransform([0.0, 0.0, table.top_z]))
+    paper_geometry = None
+    if plant.geometry_source_is_registered():
+        (x0, x1), (y0, y1) = table.x_range, table.y_range
+        slab = Box(x1 - x0, y1 - y0, table.thickness_m)
+        X_slab = RigidTransform([0.5 * (x0 + x1), 0.5 * (y0 + y1), -0.5 * table.thickness_m])
+        plant.RegisterVisualGeometry(body, X_slab, slab, "table_visual", np.array(TABLE_RGBA))
+        plant.RegisterCollisionGeometry(body, X_slab, slab, "table_collision", _contact_properties(contact))
+        area = spec.writing_area
+        right, up, normal = np.asarray(area.right), np.asarray(area.up), area.normal
+        R = np.column_stack([right, up, normal])
+        w = area.size_m[0] + 2 * contact.paper_margin_m
+        h = area.size_m[1] + 2 * contact.paper_margin_m
+        sheet = Box(w, h, area.thickness_m)
+        centre = np.asarray(area.centre) - 0.5 * area.thickness_m * normal - np.array([0.0, 0.0, table.top_z])
+        X_paper = RigidTransform(RotationMatrix(R), centre)
+        plant.RegisterVisualGeometry(body, X_paper, sheet, "paper_visual", np.array(PAPER_RGBA))
+        paper_geometry = plant.RegisterCollisionGeometry(body, X_paper, sheet, "paper_collision",
+                                                         _contact_properties(contact))
+    return body, paper_geometry
+
+
+def _filter_collisions(plant: MultibodyPlant, scene_graph: SceneGraph, arm: ModelInstanceIndex,
+                       pen_body: RigidBody, table_body: RigidBody | None, paper: GeometryId | None) -> None:
+    arm_ids: list[GeometryId] = []
+    for index in plant.GetBodyIndices(arm):
+        body = plant.get_body(index)
+        if body.index() != pen_body.index():
+            arm_ids.extend(plant.GetCollisionGeometriesForBody(body))
+    pen_ids = list(plant.GetCollisionGeometriesForBody(pen_body))
+    decl = CollisionFilterDeclaration().ExcludeWithin(GeometrySet(arm_ids + pen_ids))
+    if table_body is not None:
+        env_ids = list(plant.GetCollisionGeometriesForBody(table_body))
+        table_only = [g for g in env_ids if g != paper]
+        decl = decl.ExcludeBetween(GeometrySet(arm_ids), GeometrySet(env_ids))
+        if table_only:
+            decl = decl.ExcludeBetween(GeometrySet(pen_ids), GeometrySet(table_only))
+    scene_graph.collision_filter_manager().Apply(decl)
+
+
+def build_scene(
+    spec: RobotSpec,
+    *,
+    time_step: float = 0.0,
+    builder: DiagramBuilder | None = None,
+    with_table: bool = True,
+    with_contact: bool = True,
+    contact: ContactSettings | None = None,
+    finalize: bool = True,
+) -> Scene:
+    """Build the arm (base welded), the pen on its flange and optionally the table and paper.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+        The robot.
+    time_step : float
+        0 for a continuous plant (planning), e.g. 0.001 for a discrete simulation plant.
+    builder : DiagramBuilder, optional
+        Add the plant and scene graph to this builder (a new one by default).
+    with_table : bool
+        Add the table and the paper (welded to the world).
+    with_contact : bool
+        Give the pen tip its contact sphere (collision geometry).
+    contact : ContactSettings, optional
+        Contact material and paper margin (defaults: :class:`ContactSettings`).
+    finalize : bool
+        Finalize the plant (point contact model is set before).
+
+    Returns
+    -------
+    Scene
+    """
+    contact = contact or ContactSettings()
+    builder = builder or DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
+    parser = Parser(plant, scene_graph)
+    parser.SetAutoRenaming(True)
+    arm = parser.AddModels(str(spec.urdf))[0]
+    X_WB = RigidTransform(RollPitchYaw(*spec.base_rpy), np.asarray(spec.base_xyz, float))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(spec.base_link, arm), X_WB)
+    flange = plant.GetFrameByName(spec.flange_frame, arm)
+    pen_body, tip_frame, tip_geometry = _add_pen(plant, spec, arm, flange, contact if with_contact else None)
+    table_body, paper_geometry = (None, None)
+    if with_table:
+        table_body, paper_geometry = _add_table(plant, spec, contact)
+    _filter_collisions(plant, scene_graph, arm, pen_body, table_body, paper_geometry)
+    plant.set_contact_model(ContactModel.kPoint)
+    if finalize:
+        plant.Finalize()
+    names = [plant.get_joint(j).name() for j in plant.GetJointIndices(arm)
+             if plant.get_joint(j).num_positions() == 1]
+    if tuple(names) != tuple(spec.joint_names):
+        raise RuntimeError(f"{spec.name}: URDF joints {names} differ from the registry's {list(spec.joint_names)}")
+    return Scene(
+        spec=spec,
+        builder=builder,
+        plant=plant,
+        scene_graph=scene_graph,
+        arm=arm,
+        flange_frame=flange,
+        pen_tip_frame=tip_frame,
+        pen_body=pen_body,
+        tip_geometry=tip_geometry,
+        table_body=table_body,
+        paper_geometry=paper_geometry,
+        paper_z=spec.writing_area.z,
+        contact=contact,
+    )
