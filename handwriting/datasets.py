@@ -1,0 +1,599 @@
+"""The paper's five synthetic digit sets, their noise models, and the ``.npz`` dataset files.
+
+Sets (``REFERENCE.md``, "Paper's sets"; defaults follow the authors' code):
+
+============  ==========  ===================================================================
+variant       per digit   images
+============  ==========  ===================================================================
+s-mnist       2000        clean synthetic digits (:mod:`handwriting.digits`)
+awgn-19.0     300         additive white Gaussian noise, SNR 19 dB (sigma ~ 0.112)
+awgn-9.5      300         AWGN, SNR 9.5 dB (sigma ~ 0.335)
+mb            300         motion blur, 5 px at 15 deg counter-clockwise, replicate border
+rc-awgn       300         contrast scaled to [0, 0.5], then AWGN at 12 dB (authors' code;
+                          the paper's text says 9.5 dB: ``rc_snr_db=9.5``)
+============  ==========  ===================================================================
+
+The noisy sets generate clean digits, scale each image to [0, 1] (min-max, as the authors'
+code does) and add the noise to the images only; the trajectories stay untouched and nothing
+is clipped after the noise. SNR follows MATLAB's ``awgn(I, snr)`` default (signal power 1):
+``sigma = 10 ** (-snr / 20)`` whatever the image.
+
+Determinism: sample ``i`` of digit ``d`` in variant ``v`` draws from
+``SeedSequence(seed, spawn_key=(index of v in VARIANTS, d, i))`` (children 0-2: shape, style,
+salt-and-pepper; child 3: the variant's noise). The same seed gives byte-identical arrays, a
+set with fewer samples per digit is a subset of one with more, and the five variants with one
+seed hold independent digits (a noisy test set never repeats an s-MNIST training digit).
+
+The ``dmp`` stored per sample is :func:`handwriting.dmp.fit` of the stored (float32) trajectory
+with the default constants and ``method="trajectory"`` (:data:`DMP_FIT_METHOD`): over 2,000
+generated digits its roll-out is within 0.82 px of the path everywhere (the authors'
+``"forcing"`` fit: 1.06 px, at the cusp of a 3), median 0.009 px, DTW measure 0.012 px.
+
+Samples are ordered digit-interleaved: sample ``j`` has label ``j % 10``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from handwriting import dmp as _dmp
+from handwriting.digits import IMAGE_SIZE, N_SAMPLES, DigitStyle, child_seed, digit_samples
+from handwriting.errors import DatasetError, OutputError
+from handwriting.progress import Progress
+
+__all__ = [
+    "VARIANTS",
+    "DEFAULT_PER_DIGIT",
+    "RC_SNR_DB",
+    "RC_SNR_DB_PAPER",
+    "DMP_FIT_METHOD",
+    "KEYS",
+    "Dataset",
+    "make_dataset",
+    "sample_seed",
+    "awgn_sigma",
+    "add_awgn",
+    "motion_blur_kernel",
+    "motion_blur",
+    "reduce_contrast",
+    "rc_awgn",
+    "normalise_images",
+    "apply_variant_noise",
+    "save_dataset",
+    "load_dataset",
+    "split_indices",
+    "save_preview",
+]
+
+VARIANTS: tuple[str, ...] = ("s-mnist", "awgn-19.0", "awgn-9.5", "mb", "rc-awgn")
+"""The five sets, in the order of the paper's Table 1."""
+DEFAULT_PER_DIGIT = {"s-mnist": 2000, "awgn-19.0": 300, "awgn-9.5": 300, "mb": 300, "rc-awgn": 300}
+"""The paper's sizes: 20,000 clean samples, 3,000 per noisy test set."""
+RC_SNR_DB = 12.0
+"""SNR of the AWGN in RC-AWGN in the authors' code."""
+RC_SNR_DB_PAPER = 9.5
+"""SNR of the AWGN in RC-AWGN in the paper's text."""
+DMP_FIT_METHOD = "trajectory"
+"""How the stored DMPs are fitted (see the module docstring for the measurement)."""
+KEYS = ("images", "trajectories", "labels", "dmp", "variant", "seed")
+"""The arrays of a dataset file (CONTRACT.md, "Dataset files")."""
+
+_N_PARAMS = _dmp.N_PARAMS
+
+
+# --------------------------------------------------------------------------------------------
+# The dataset type
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Dataset:
+    """Images and pen paths of synthetic digits.
+
+    Attributes
+    ----------
+    images : (N, 40, 40) float32
+        White ink on black, nominally [0, 1] (the noisy sets are not clipped).
+    trajectories : (N, 301, 2) float32
+        The pen path in image pixels (x right, y down), t = 0 .. 3 s at dt = 0.01 s.
+    labels : (N,) int64
+        The digit 0-9.
+    dmp : (N, 55) float32
+        The DMP fitted to each trajectory (layout: :mod:`handwriting.dmp`).
+    variant : str
+        Which set (one of :data:`VARIANTS` for generated sets).
+    seed : int
+        The seed it was generated with.
+    """
+
+    images: np.ndarray
+    trajectories: np.ndarray
+    labels: np.ndarray
+    dmp: np.ndarray
+    variant: str
+    seed: int
+
+    def __post_init__(self) -> None:
+        self.images = np.asarray(self.images, dtype=np.float32)
+        self.trajectories = np.asarray(self.trajectories, dtype=np.float32)
+        self.labels = np.asarray(self.labels, dtype=np.int64)
+        self.dmp = np.asarray(self.dmp, dtype=np.float32)
+        n = self.labels.shape[0] if self.labels.ndim == 1 else -1
+        want = {
+            "images": (self.images, (n, IMAGE_SIZE, IMAGE_SIZE)),
+            "trajectories": (self.trajectories, (n, N_SAMPLES, 2)),
+            "labels": (self.labels, (n,)),
+            "dmp": (self.dmp, (n, _N_PARAMS)),
+        }
+        for name, (arr, shape) in want.items():
+            if arr.shape != shape or n < 0:
+                raise DatasetError(
+                    f"dataset {name} has shape {arr.shape}, expected {_shape_text(shape)} "
+                    f"(N = {n if n >= 0 else 'number of labels'})"
+                )
+        if n and (self.labels.min() < 0 or self.labels.max() > 9):
+            raise DatasetError("dataset labels must be digits 0-9")
+        for name in ("images", "trajectories", "dmp"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise DatasetError(f"dataset {name} hold NaN or infinite values")
+        if not isinstance(self.variant, str) or not self.variant:
+            raise DatasetError(f"dataset variant must be a non-empty string, got {self.variant!r}")
+        self.seed = int(self.seed)
+
+    def __len__(self) -> int:
+        return int(self.labels.shape[0])
+
+    def subset(self, indices: np.ndarray | Sequence[int]) -> "Dataset":
+        """The samples at ``indices`` (e.g. one part of :func:`split_indices`), as a new Dataset."""
+        idx = np.asarray(indices, dtype=np.int64)
+        return Dataset(self.images[idx], self.trajectories[idx], self.labels[idx], self.dmp[idx],
+                       self.variant, self.seed)
+
+
+def _shape_text(shape: tuple[int, ...]) -> str:
+    return "(" + ", ".join("N" if i == 0 else str(s) for i, s in enumerate(shape)) + ")"
+
+
+# --------------------------------------------------------------------------------------------
+# Noise models (pure functions on image batches)
+# --------------------------------------------------------------------------------------------
+
+
+def awgn_sigma(snr_db: float) -> float:
+    """Noise standard deviation of MATLAB ``awgn(I, snr_db)`` (signal power 1): ``10^(-snr/20)``."""
+    if not math.isfinite(snr_db):
+        raise DatasetError(f"SNR must be finite, got {snr_db!r}")
+    return 10.0 ** (-float(snr_db) / 20.0)
+
+
+def add_awgn(images: np.ndarray, snr_db: float, rng: np.random.Generator) -> np.ndarray:
+    """Additive white Gaussian noise at ``snr_db`` (MATLAB ``awgn`` default), not clipped.
+
+    Parameters
+    ----------
+    images : (..., H, W) array, nominally in [0, 1].
+    snr_db : float
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    float32 array of the same shape: ``images + awgn_sigma(snr_db) * N(0, 1)``.
+    """
+    imgs = np.asarray(images, dtype=np.float32)
+    noise = rng.standard_normal(imgs.shape) * awgn_sigma(snr_db)
+    return (imgs + noise).astype(np.float32)
+
+
+def motion_blur_kernel(length: float = 5.0, angle_deg: float = 15.0) -> np.ndarray:
+    """Linear camera-motion kernel like MATLAB ``fspecial('motion', length, angle_deg)``.
+
+    A line ``length`` px long through the centre at ``angle_deg`` counter-clockwise from +x (as
+    seen on screen, rows growing downward), one pixel wide with linear fall-off, summing to 1.
+
+    Returns
+    -------
+    (h, w) float64 array (odd sizes; (3, 5) for the default).
+    """
+    if not (math.isfinite(length) and math.isfinite(angle_deg)) or length <= 0:
+        raise DatasetError(f"motion blur needs a positive length and a finite angle, got {length!r}, {angle_deg!r}")
+    eps = np.finfo(float).eps
+    ln = max(1.0, float(length))
+    half = (ln - 1.0) / 2.0
+    phi = math.radians(float(angle_deg) % 180.0)
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    xsign = 1.0 if cphi > 0 else (-1.0 if cphi < 0 else 0.0)
+    linewdt = 1.0
+    sx = math.trunc(half * cphi + linewdt * xsign - ln * eps)
+    sy = math.trunc(half * sphi + linewdt - ln * eps)
+    if xsign == 0:
+        xs = np.zeros(1)
+    else:
+        xs = np.arange(0.0, sx + xsign * 0.5, xsign) if sx * xsign >= 0 else np.zeros(0)
+    ys = np.arange(0.0, sy + 0.5, 1.0)
+    x, y = np.meshgrid(xs, ys)
+    dist = y * cphi - x * sphi
+    rad = np.sqrt(x**2 + y**2)
+    last = (rad >= half) & (np.abs(dist) <= linewdt)
+    x2last = half - np.abs((x[last] + dist[last] * sphi) / cphi)
+    dist[last] = np.sqrt(dist[last] ** 2 + x2last**2)
+    dist = linewdt + eps - np.abs(dist)
+    dist[dist < 0] = 0.0
+    r, c = dist.shape
+    h = np.zeros((2 * r - 1, 2 * c - 1))
+    h[:r, :c] = np.rot90(dist, 2)
+    h[r - 1 :, c - 1 :] = dist
+    h = h / (h.sum() + eps * ln * ln)
+    if cphi > 0:
+        h = np.flipud(h)
+    return h
+
+
+def motion_blur(images: np.ndarray, length: float = 5.0, angle_deg: float = 15.0) -> np.ndarray:
+    """Blur by a linear camera motion (MATLAB ``imfilter(I, fspecial('motion', ...), 'replicate')``).
+
+    Correlation with :func:`motion_blur_kernel`, replicated border.
+
+    Parameters
+    ----------
+    images : (H, W) or (B, H, W) array.
+
+    Returns
+    -------
+    float32 array of the same shape.
+    """
+    imgs = np.asarray(images, dtype=np.float32)
+    single = imgs.ndim == 2
+    if single:
+        imgs = imgs[None]
+    if imgs.ndim != 3:
+        raise DatasetError(f"expected images of shape (H, W) or (B, H, W), got {np.shape(images)}")
+    ker = motion_blur_kernel(length, angle_deg)
+    kh, kw = ker.shape
+    ph, pw = kh // 2, kw // 2
+    padded = np.pad(imgs.astype(np.float64), ((0, 0), (ph, ph), (pw, pw)), mode="edge")
+    h, w = imgs.shape[1:]
+    out = np.zeros(imgs.shape, dtype=np.float64)
+    for i in range(kh):
+        for j in range(kw):
+            if ker[i, j] != 0.0:
+                out += ker[i, j] * padded[:, i : i + h, j : j + w]
+    out = out.astype(np.float32)
+    return out[0] if single else out
+
+
+def reduce_contrast(images: np.ndarray, high: float = 0.5, low: float = 0.0) -> np.ndarray:
+    """Map [0, 1] linearly onto [low, high] (MATLAB ``imadjust(I, [0 1], [low high])``).
+
+    Inputs are clipped to [0, 1] first, as ``imadjust`` does. Returns float32.
+    """
+    if not (math.isfinite(low) and math.isfinite(high)) or not 0.0 <= low < high <= 1.0:
+        raise DatasetError(f"contrast range needs 0 <= low < high <= 1, got [{low}, {high}]")
+    imgs = np.clip(np.asarray(images, dtype=np.float32), 0.0, 1.0)
+    return (low + imgs * (high - low)).astype(np.float32)
+
+
+def rc_awgn(images: np.ndarray, rng: np.random.Generator, *, snr_db: float = RC_SNR_DB, high: float = 0.5) -> np.ndarray:
+    """Reduced contrast (to [0, ``high``]) then AWGN at ``snr_db`` (authors: 12 dB; paper: 9.5 dB)."""
+    return add_awgn(reduce_contrast(images, high), snr_db, rng)
+
+
+def normalise_images(images: np.ndarray) -> np.ndarray:
+    """Scale each image to [0, 1] by its own min and max (a constant image becomes 0): float32."""
+    imgs = np.asarray(images, dtype=np.float32)
+    lo = imgs.min(axis=(-2, -1), keepdims=True)
+    span = imgs.max(axis=(-2, -1), keepdims=True) - lo
+    return np.where(span > 0, (imgs - lo) / np.where(span > 0, span, 1.0), 0.0).astype(np.float32)
+
+
+def _check_variant(variant: str) -> int:
+    if variant not in VARIANTS:
+        raise DatasetError(f"unknown dataset variant {variant!r} (choose from {', '.join(VARIANTS)})")
+    return VARIANTS.index(variant)
+
+
+def apply_variant_noise(
+    variant: str, images: np.ndarray, rng: np.random.Generator, *, rc_snr_db: float = RC_SNR_DB
+) -> np.ndarray:
+    """The noise of ``variant`` on clean images (min-max scaled first for the noisy sets).
+
+    Parameters
+    ----------
+    variant : one of :data:`VARIANTS` (``"s-mnist"`` returns the images unchanged).
+    images : (..., 40, 40) array.
+    rng : numpy.random.Generator (unused by ``"s-mnist"`` and ``"mb"``).
+
+    Returns
+    -------
+    float32 array of the same shape.
+    """
+    _check_variant(variant)
+    imgs = np.asarray(images, dtype=np.float32)
+    if variant == "s-mnist":
+        return imgs.copy()
+    x = normalise_images(imgs)
+    if variant == "awgn-19.0":
+        return add_awgn(x, 19.0, rng)
+    if variant == "awgn-9.5":
+        return add_awgn(x, 9.5, rng)
+    if variant == "mb":
+        return motion_blur(x, 5.0, 15.0)
+    return rc_awgn(x, rng, snr_db=rc_snr_db)
+
+
+# --------------------------------------------------------------------------------------------
+# Generation
+# --------------------------------------------------------------------------------------------
+
+
+def sample_seed(seed: int, variant: str, digit: int, index: int) -> np.random.SeedSequence:
+    """The random stream of sample ``index`` of ``digit`` in ``variant`` (see the module docstring)."""
+    return np.random.SeedSequence(int(seed), spawn_key=(_check_variant(variant), int(digit), int(index)))
+
+
+def _check_seed(seed) -> int:
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise DatasetError(f"seed must be an integer >= 0, got {seed!r}")
+    return int(seed)
+
+
+def make_dataset(
+    variant: str,
+    *,
+    per_digit: int | None = None,
+    seed: int,
+    progress: bool = False,
+    style: DigitStyle | None = None,
+    rc_snr_db: float = RC_SNR_DB,
+    chunk: int = 1000,
+) -> Dataset:
+    """Generate one of the five sets.
+
+    Parameters
+    ----------
+    variant : one of :data:`VARIANTS`.
+    per_digit : int, optional
+        Samples per digit 0-9 (default :data:`DEFAULT_PER_DIGIT`: 2000 for s-mnist, else 300).
+    seed : int >= 0
+        The same seed gives byte-identical arrays.
+    progress : bool
+        Show a progress bar on stderr when it is a terminal.
+    style : DigitStyle, optional
+        Generator options (default: the authors' settings).
+    rc_snr_db : float
+        SNR of RC-AWGN's noise (12 dB, the authors' code; 9.5 dB, the paper's text).
+    chunk : int
+        Samples generated at once (memory and progress granularity; no effect on the result).
+
+    Returns
+    -------
+    Dataset with ``10 * per_digit`` samples, labels ``j % 10``.
+
+    Raises
+    ------
+    DatasetError
+        Unknown variant, ``per_digit`` < 1, negative seed.
+    """
+    vi = _check_variant(variant)
+    seed = _check_seed(seed)
+    if per_digit is None:
+        per_digit = DEFAULT_PER_DIGIT[variant]
+    if isinstance(per_digit, (bool, np.bool_)) or not isinstance(per_digit, (int, np.integer)) or per_digit < 1:
+        raise DatasetError(f"per_digit must be a positive integer, got {per_digit!r}")
+    style = style or DigitStyle()
+    n = 10 * int(per_digit)
+    labels = np.tile(np.arange(10, dtype=np.int64), int(per_digit))
+    index = np.repeat(np.arange(int(per_digit), dtype=np.int64), 10)
+    images = np.empty((n, IMAGE_SIZE, IMAGE_SIZE), dtype=np.float32)
+    trajs = np.empty((n, N_SAMPLES, 2), dtype=np.float32)
+    params = np.empty((n, _N_PARAMS), dtype=np.float32)
+    with Progress(n, f"dataset {variant}", enabled=None if progress else False) as bar:
+        for lo in range(0, n, max(1, int(chunk))):
+            hi = min(n, lo + max(1, int(chunk)))
+            seeds = [np.random.SeedSequence(seed, spawn_key=(vi, int(d), int(i)))
+                     for d, i in zip(labels[lo:hi], index[lo:hi])]
+            imgs, tr = digit_samples(labels[lo:hi], seeds, style)
+            trajs[lo:hi] = tr
+            params[lo:hi] = _dmp.fit(trajs[lo:hi], method=DMP_FIT_METHOD)
+            if variant != "s-mnist":
+                for k, ss in enumerate(seeds):
+                    imgs[k] = apply_variant_noise(variant, imgs[k], np.random.default_rng(child_seed(ss, 3)),
+                                                  rc_snr_db=rc_snr_db)
+            images[lo:hi] = imgs
+            bar.update(hi - lo)
+    return Dataset(images, trajs, labels, params, variant, seed)
+
+
+# --------------------------------------------------------------------------------------------
+# Files
+# --------------------------------------------------------------------------------------------
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Call ``write(fileobj)`` on a temporary file next to ``path``, then rename it into place."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"output path {str(path)!r} is a folder, expected a file")
+    parent = path.parent if str(path.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+        os.replace(tmp, path)
+    except OSError as exc:
+        _remove_quietly(tmp)
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+    except BaseException:
+        _remove_quietly(tmp)
+        raise
+
+
+def _remove_quietly(p: str) -> None:
+    try:
+        os.unlink(p)
+    except OSError:
+        pass
+
+
+def save_dataset(ds: Dataset, path: str | os.PathLike, *, compress: bool = True) -> None:
+    """Write ``ds`` as ``.npz`` with the keys of :data:`KEYS` (CONTRACT.md "Dataset files").
+
+    The file appears complete or not at all (temporary file in the same folder, then
+    ``os.replace``); missing parent folders are created. ``variant`` is stored as a unicode
+    scalar and ``seed`` as an int64 scalar, so ``np.load(path)`` needs no pickle.
+
+    Raises
+    ------
+    OutputError
+        The location cannot be written.
+    """
+    arrays = {
+        "images": np.ascontiguousarray(ds.images, dtype=np.float32),
+        "trajectories": np.ascontiguousarray(ds.trajectories, dtype=np.float32),
+        "labels": np.ascontiguousarray(ds.labels, dtype=np.int64),
+        "dmp": np.ascontiguousarray(ds.dmp, dtype=np.float32),
+        "variant": np.array(str(ds.variant)),
+        "seed": np.array(int(ds.seed), dtype=np.int64),
+    }
+    saver = np.savez_compressed if compress else np.savez
+    _atomic_write(Path(path), lambda f: saver(f, **arrays))
+
+
+def load_dataset(path: str | os.PathLike) -> Dataset:
+    """Read a dataset file written by :func:`save_dataset` (or any ``.npz`` with its keys).
+
+    Raises
+    ------
+    DatasetError
+        With one line naming the problem: the file is missing or a folder, not an ``.npz``
+        archive, lacks keys, or holds arrays of the wrong shape, type or values.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise DatasetError(f"dataset file {str(p)!r} does not exist")
+    if not p.is_file():
+        raise DatasetError(f"dataset path {str(p)!r} is not a file")
+    try:
+        z = np.load(p, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DatasetError(f"cannot read dataset file {str(p)!r}: not a readable .npz archive ({msg})") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise DatasetError(f"dataset file {str(p)!r} is a single array, not an .npz archive with {', '.join(KEYS)}")
+    try:
+        missing = [k for k in KEYS if k not in z.files]
+        if missing:
+            raise DatasetError(
+                f"dataset file {str(p)!r} lacks {', '.join(missing)} (a dataset file holds {', '.join(KEYS)})"
+            )
+        raw = {k: z[k] for k in KEYS}
+    except DatasetError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DatasetError(f"cannot read dataset file {str(p)!r}: damaged archive ({msg})") from None
+    finally:
+        z.close()
+    for k in ("images", "trajectories", "dmp"):
+        if raw[k].dtype.kind not in "fiu":
+            raise DatasetError(f"dataset file {str(p)!r}: {k} must be numeric, got dtype {raw[k].dtype}")
+    if raw["labels"].dtype.kind not in "iu":
+        raise DatasetError(f"dataset file {str(p)!r}: labels must be integers, got dtype {raw['labels'].dtype}")
+    variant, seed = raw["variant"], raw["seed"]
+    if variant.shape != () or variant.dtype.kind != "U":
+        raise DatasetError(f"dataset file {str(p)!r}: variant must be a string scalar")
+    if seed.shape != () or seed.dtype.kind not in "iu":
+        raise DatasetError(f"dataset file {str(p)!r}: seed must be an integer scalar")
+    try:
+        return Dataset(raw["images"], raw["trajectories"], raw["labels"], raw["dmp"], str(variant), int(seed))
+    except DatasetError as exc:
+        raise DatasetError(f"dataset file {str(p)!r}: {exc}") from None
+
+
+def split_indices(
+    n: int, *, seed: int, fractions: Sequence[float] = (0.7, 0.15, 0.15)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A random train/validation/test split of ``n`` samples (the paper: 70/15/15).
+
+    Parameters
+    ----------
+    n : int >= 0
+    seed : int >= 0
+    fractions : three non-negative numbers summing to 1.
+
+    Returns
+    -------
+    (train, val, test): sorted int64 index arrays, disjoint, together ``0 .. n - 1``;
+    ``len(train) = round(f0 n)``, ``len(val) = round(f1 n)``, test takes the rest.
+    """
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise DatasetError(f"n must be an integer >= 0, got {n!r}")
+    seed = _check_seed(seed)
+    fr = [float(f) for f in fractions]
+    if len(fr) != 3 or any(not math.isfinite(f) or f < 0 for f in fr) or abs(sum(fr) - 1.0) > 1e-6:
+        raise DatasetError(f"fractions must be three non-negative numbers summing to 1, got {tuple(fractions)}")
+    n_train = min(int(round(fr[0] * n)), n)
+    n_val = min(int(round(fr[1] * n)), n - n_train)
+    perm = np.random.default_rng(seed).permutation(int(n))
+    parts = perm[:n_train], perm[n_train : n_train + n_val], perm[n_train + n_val :]
+    return tuple(np.sort(q).astype(np.int64) for q in parts)  # type: ignore[return-value]
+
+
+_PREVIEW_FORMATS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+
+
+def save_preview(ds: Dataset, path: str | os.PathLike, n: int = 40, *, columns: int = 10, scale: int = 6) -> None:
+    """A picture of the first ``n`` samples: image (upscaled), pen path, start and end marked.
+
+    Each cell shows the image in grey (clipped to [0, 1] for display), the trajectory in red
+    with a green dot at the start and a small blue dot at the end, and the label in a corner.
+    Written atomically; the format follows the suffix (PNG when there is none).
+
+    Raises
+    ------
+    DatasetError
+        Empty dataset, ``n`` < 1, or an image format cv2 cannot write.
+    OutputError
+        The location cannot be written.
+    """
+    p = Path(path)
+    ext = p.suffix.lower() or ".png"
+    if ext not in _PREVIEW_FORMATS:
+        raise DatasetError(f"preview {str(p)!r}: unsupported image type {ext!r} (choose from {', '.join(_PREVIEW_FORMATS)})")
+    if len(ds) == 0:
+        raise DatasetError("cannot preview an empty dataset")
+    if int(n) < 1 or int(columns) < 1 or int(scale) < 1:
+        raise DatasetError(f"preview needs n, columns and scale >= 1, got {n}, {columns}, {scale}")
+    k = min(int(n), len(ds))
+    cols = min(int(columns), k)
+    rows = -(-k // cols)
+    cell = IMAGE_SIZE * int(scale)
+    gap = 2
+    canvas = np.full((rows * (cell + gap) + gap, cols * (cell + gap) + gap, 3), 64, dtype=np.uint8)
+    for j in range(k):
+        r, c = divmod(j, cols)
+        grey = (np.clip(ds.images[j], 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+        big = cv2.cvtColor(cv2.resize(grey, (cell, cell), interpolation=cv2.INTER_NEAREST), cv2.COLOR_GRAY2BGR)
+        pts = np.round(ds.trajectories[j].astype(np.float64) * scale * 16).astype(np.int32)  # 4 fractional bits
+        cv2.polylines(big, [pts.reshape(-1, 1, 2)], False, (40, 40, 255), 1, cv2.LINE_AA, shift=4)
+        cv2.circle(big, tuple(int(v) for v in pts[0]), 4 * 16, (60, 220, 60), -1, cv2.LINE_AA, shift=4)
+        cv2.circle(big, tuple(int(v) for v in pts[-1]), 3 * 16, (255, 160, 40), -1, cv2.LINE_AA, shift=4)
+        cv2.putText(big, str(int(ds.labels[j])), (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 255, 255), 1, cv2.LINE_AA)
+        y0, x0 = gap + r * (cell + gap), gap + c * (cell + gap)
+        canvas[y0 : y0 + cell, x0 : x0 + cell] = big
+    ok, buf = cv2.imencode(ext, canvas)
+    if not ok:  # pragma: no cover - cv2 writes every format listed above
+        raise DatasetError(f"cv2 could not encode the preview as {ext}")
+    _atomic_write(p, lambda f: f.write(buf.tobytes()))
