@@ -25,6 +25,10 @@ class NotAnImageError(ImageError):
     """The file exists but is empty, truncated or not a decodable image."""
 
 
+class ImageUnreadableError(ImageError, PermissionError):
+    """The image file exists but cannot be opened for reading (permissions)."""
+
+
 class ImageTooLargeError(ImageError):
     """The image is absurdly large (refused from its header, before decoding)."""
 
