@@ -625,22 +625,20 @@ def _shrink(a: np.ndarray, limit: int = 96) -> np.ndarray:
     return a
 
 
-def _median_background(small: np.ndarray) -> np.ndarray:
-    """Paper level under thin ink: a median filter over 40 % of the image."""
-    k = min(_odd(0.4 * max(small.shape)), 255)
+def _median_background(small: np.ndarray, exclude: np.ndarray | None = None, frac: float = 0.6) -> np.ndarray:
+    """The paper's level, slowly varying (uneven light): a median filter over ``frac`` of the image.
+
+    The median ignores the ink as long as ink covers less than half of the window, which holds
+    for thin handwriting and follows lighting gradients. Pixels in ``exclude`` (ink found
+    earlier) are replaced by a 0 / 1 checkerboard, which leaves the median of the remaining
+    pixels: so the boldest digits do not pull the paper level up.
+    """
+    k = min(_odd(frac * max(small.shape)), 255)
     u8 = cv2.convertScaleAbs(small, alpha=255.0)
+    if exclude is not None:
+        yy, xx = np.indices(small.shape)
+        u8[exclude] = np.where((yy + xx) % 2 == 0, 0, 255).astype(np.uint8)[exclude]
     return cv2.medianBlur(u8, k).astype(np.float32) * np.float32(1.0 / 255.0)
-
-
-def _masked_background(small: np.ndarray, ink: np.ndarray) -> np.ndarray:
-    """Paper level without the ink pixels (normalised convolution); holds under big blots."""
-    k = _odd(0.4 * max(small.shape))
-    wgt = (~ink).astype(np.float32)
-    sigma = k / 3.0
-    num = cv2.GaussianBlur(small * wgt, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
-    den = cv2.GaussianBlur(wgt, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
-    paper = float(np.median(small[~ink])) if (~ink).any() else float(np.median(small))
-    return np.where(den > 1e-3, num / np.maximum(den, 1e-6), paper).astype(np.float32)
 
 
 def _ridge(dt: np.ndarray, tol: float = 0.5, prune: float = 0.4) -> tuple[np.ndarray, float]:
@@ -703,10 +701,20 @@ def _find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> _Ink:
         is_light = light > dark
     if not is_light:
         r = -r
-    # Paper level without the ink (ink = high); then the ink's strength above it.
-    rough = r > 0.5 * max(float(r.max()), 1e-6)
-    rough = cv2.dilate(rough.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    paper = _masked_background(small, rough)
+    # The ink's strength above the paper (ink = high).
+    # Again without the ink found so far (bold digits cover much of the median's window).
+    f = small if is_light else 1.0 - small
+    paper = f - r
+    found = r > max(0.5 * float(r.max()), 0.5 * s.min_contrast)
+    if found.any():
+        rough = cv2.dilate(found.astype(np.uint8), np.ones((3, 3), np.uint8))
+        k = min(_odd(0.5 * max(f.shape)), 255)
+        share = cv2.blur(rough.astype(np.float32), (k, k), borderType=cv2.BORDER_REPLICATE)
+        again = _median_background(f, rough.astype(bool), frac=0.5)
+        # Only where the window still holds enough paper, and only ever lowering the estimate.
+        paper = np.where(share < 0.5, np.minimum(paper, again), paper)
+    if not is_light:
+        paper = 1.0 - paper
     bg = cv2.resize(paper, (w, h), interpolation=cv2.INTER_LINEAR) if paper.shape != gs.shape else paper
     ink = cv2.subtract(gs, bg) if is_light else cv2.subtract(bg, gs)
     cv2.threshold(ink, 0.0, 0.0, cv2.THRESH_TOZERO, dst=ink)
