@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
+import secrets
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,6 +72,7 @@ __all__ = [
     "load_dataset",
     "split_indices",
     "save_preview",
+    "preview_format",
 ]
 
 VARIANTS: tuple[str, ...] = ("s-mnist", "awgn-19.0", "awgn-9.5", "mb", "rc-awgn")
@@ -425,7 +426,16 @@ def _atomic_write(path: Path, write) -> None:
     parent = path.parent if str(path.parent) else Path(".")
     try:
         parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+        # Like mkstemp, but with the usual permissions (0666 less the umask), not 0600.
+        for _ in range(100):
+            tmp = str(parent / f".{path.name}.{secrets.token_hex(6)}.tmp")
+            try:
+                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+                break
+            except FileExistsError:
+                continue
+        else:  # pragma: no cover - 100 collisions of 48 random bits
+            raise FileExistsError(f"no free temporary name in {str(parent)!r}")
     except OSError as exc:
         raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
     try:
@@ -498,7 +508,16 @@ def load_dataset(path: str | os.PathLike) -> Dataset:
             raise DatasetError(
                 f"dataset file {str(p)!r} lacks {', '.join(missing)} (a dataset file holds {', '.join(KEYS)})"
             )
-        raw = {k: z[k] for k in KEYS}
+        raw = {}
+        for k in KEYS:
+            try:
+                raw[k] = z[k]
+            except ValueError as exc:
+                if "pickle" in str(exc):
+                    raise DatasetError(
+                        f"dataset file {str(p)!r}: {k} holds Python objects, which are not loaded (no pickle)"
+                    ) from None
+                raise
     except DatasetError:
         raise
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
@@ -554,6 +573,22 @@ def split_indices(
 _PREVIEW_FORMATS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
 
+def preview_format(path: str | os.PathLike) -> str:
+    """The image format :func:`save_preview` writes for ``path``: its suffix (``.png`` if none).
+
+    Raises
+    ------
+    DatasetError
+        A suffix that is not an image type cv2 writes (check before long work).
+    """
+    ext = Path(path).suffix.lower() or ".png"
+    if ext not in _PREVIEW_FORMATS:
+        raise DatasetError(
+            f"preview {str(path)!r}: unsupported image type {ext!r} (choose from {', '.join(_PREVIEW_FORMATS)})"
+        )
+    return ext
+
+
 def save_preview(ds: Dataset, path: str | os.PathLike, n: int = 40, *, columns: int = 10, scale: int = 6) -> None:
     """A picture of the first ``n`` samples: image (upscaled), pen path, start and end marked.
 
@@ -569,9 +604,7 @@ def save_preview(ds: Dataset, path: str | os.PathLike, n: int = 40, *, columns: 
         The location cannot be written.
     """
     p = Path(path)
-    ext = p.suffix.lower() or ".png"
-    if ext not in _PREVIEW_FORMATS:
-        raise DatasetError(f"preview {str(p)!r}: unsupported image type {ext!r} (choose from {', '.join(_PREVIEW_FORMATS)})")
+    ext = preview_format(p)
     if len(ds) == 0:
         raise DatasetError("cannot preview an empty dataset")
     if int(n) < 1 or int(columns) < 1 or int(scale) < 1:
