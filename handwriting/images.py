@@ -358,15 +358,6 @@ def _decode_path(path: Path, settings: PreprocessSettings, work_size: int | None
 def _decode_pil(im: Image.Image, name: str, settings: PreprocessSettings, work_size: int | None) -> _Decoded:
     raw_w, raw_h = im.size
     _check_size(raw_w, raw_h, name, settings)
-    orientation = 1
-    try:
-        orientation = int(im.getexif().get(0x0112, 1) or 1)
-    except Exception:  # noqa: BLE001 - a broken EXIF block only loses the orientation
-        orientation = 1
-    if orientation not in range(1, 9):
-        orientation = 1
-    input_size = (raw_h, raw_w) if orientation >= 5 else (raw_w, raw_h)
-
     # A large JPEG decodes at 1/2, 1/4 or 1/8 scale directly (DCT scaling): much faster.
     draft_scale = 1.0
     if work_size is not None and im.format in _JPEG_FORMATS and max(raw_w, raw_h) > 2 * work_size:
@@ -385,6 +376,14 @@ def _decode_pil(im: Image.Image, name: str, settings: PreprocessSettings, work_s
     except (OSError, SyntaxError, ValueError, EOFError, MemoryError) as exc:
         text = str(exc) or type(exc).__name__
         raise NotAnImageError(f"{name} cannot be decoded (truncated or corrupt image: {text})") from None
+    # (after load: Pillow's PNG reader would otherwise load, and swallow errors, inside getexif)
+    try:
+        orientation = int(im.getexif().get(0x0112, 1) or 1)
+    except Exception:  # noqa: BLE001 - a broken EXIF block only loses the orientation
+        orientation = 1
+    if orientation not in range(1, 9):
+        orientation = 1
+    input_size = (raw_h, raw_w) if orientation >= 5 else (raw_w, raw_h)
     dh, dw = colour.shape[:2]
     colour = _apply_orientation(colour, orientation)
     if alpha is not None:
