@@ -1,32 +1,32 @@
-"""handwrite: a simulated robot arm writes the digit it sees.
+"""handwrite: a robot arm writes the digit it sees (image -> CIMEDNet -> DMP -> pen path).
 
-Heavy modules (OpenCV, PyTorch, Drake) load lazily: ``import handwriting`` is cheap, and
-``handwriting.preprocess`` imports :mod:`handwriting.images` on first use.
+``import handwriting`` is cheap: :func:`load_model` (torch) and :func:`preprocess` (OpenCV) are
+imported on first use.
+
+>>> import handwriting
+>>> model = handwriting.load_model()                 # the shipped model
+>>> x = handwriting.preprocess("digit.png")          # any image -> (40, 40) float32
+>>> trajs = model.predict_trajectories(x[None])      # (1, 301, 2) pixel coordinates
 """
 
 from __future__ import annotations
 
-from importlib import import_module
 from typing import Any
 
-# public name -> module that defines it (loaded on first access)
-_LAZY: dict[str, str] = {
-    "preprocess": "handwriting.images",
-    "PreprocessSettings": "handwriting.images",
-    "read_image": "handwriting.images",
-}
+__all__ = ["load_model", "preprocess"]
 
-__all__ = sorted(_LAZY)
+_LAZY = {"load_model": "handwriting.models", "preprocess": "handwriting.images"}
 
 
 def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'handwriting' has no attribute {name!r}")
-    value = getattr(import_module(module), name)
-    globals()[name] = value
-    return value
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'handwriting' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(list(globals()) + __all__)

@@ -1,0 +1,609 @@
+"""Evaluation: the paper's DTW measure, Table 1 on freshly generated test sets, real handwriting.
+
+* DTW: the paper's number for a pair of paths ``a`` (N points) and ``b`` (M points) is the
+  accumulated dynamic-time-warping cost with Euclidean point distance divided by ``N + M`` (the
+  older ``dtw`` Python package the authors used): about half the mean distance along the warping
+  path. :func:`dtw_cost` handles a batch of pairs at once with an anti-diagonal wavefront
+  (each cell of an anti-diagonal depends only on the two diagonals before it), vectorised over
+  the batch and the diagonal; :func:`dtw_cost_reference` is the plain O(N M) double loop it is
+  tested against (they agree exactly: the same operations in the same order).
+* Test sets (:func:`evaluate_model`): each of the five variants generated fresh with
+  :func:`handwriting.datasets.make_dataset` from one seed (default :data:`DEFAULT_EVAL_SEED`,
+  300 per digit = 3,000 samples, as the paper's noisy sets; the s-MNIST set is likewise a fresh
+  3,000, not the 15 % split of the training file). Every prediction is the DMP's accurate
+  roll-out (301 points), compared with the generated 301-point pen path.
+* Real handwriting (:func:`evaluate_real`): the hand-traced MNIST file. ``mode="pad"``: the
+  28 x 28 image zero-padded by 6 px per side to 40 x 40 (prediction - 6 = MNIST pixels);
+  ``mode="preprocess"``: the image through :func:`handwriting.images.preprocess`, the prediction
+  mapped back to MNIST pixels with the returned affine. Both paths resampled to 301 points by
+  arc length, then the same DTW measure, in MNIST pixels.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Sequence
+
+import numpy as np
+
+from handwriting.errors import DatasetError, HandwriteError, OutputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from handwriting.models import HandwritingModel
+
+__all__ = [
+    "dtw_cost",
+    "dtw_cost_reference",
+    "paper_measure",
+    "resample_arclength",
+    "VARIANTS",
+    "PAPER_TABLE1",
+    "DEFAULT_EVAL_SEED",
+    "SetResult",
+    "evaluate_predictions",
+    "evaluate_model",
+    "load_traces",
+    "Traces",
+    "evaluate_real",
+    "draw_examples",
+    "format_table",
+    "results_json",
+    "cli_evaluate",
+]
+
+VARIANTS: tuple[str, ...] = ("s-mnist", "awgn-19.0", "awgn-9.5", "mb", "rc-awgn")
+DEFAULT_EVAL_SEED = 1000
+REAL_SET = "handtraced"
+
+# Table 1 of the paper (pixels, mean and std): trained on clean s-MNIST only.
+PAPER_TABLE1: dict[str, dict[str, tuple[float, float]]] = {
+    "IMEDNet": {"s-mnist": (0.22, 0.08), "awgn-19.0": (0.56, 0.20), "awgn-9.5": (1.66, 0.60), "mb": (0.35, 0.15), "rc-awgn": (2.32, 0.77)},
+    "CIMEDNet frozen": {"s-mnist": (0.26, 0.10), "awgn-19.0": (0.54, 0.20), "awgn-9.5": (1.48, 0.55), "mb": (0.47, 0.25), "rc-awgn": (2.19, 0.76)},
+    "CIMEDNet end-to-end": {"s-mnist": (0.19, 0.08), "awgn-19.0": (0.36, 0.14), "awgn-9.5": (1.02, 0.45), "mb": (0.36, 0.12), "rc-awgn": (1.93, 0.66)},
+}
+
+
+def paper_best(variant: str) -> float:
+    """The best (smallest) mean of the paper's three models on one test set, px."""
+    return min(row[variant][0] for row in PAPER_TABLE1.values())
+
+
+# --------------------------------------------------------------------------------------------
+# DTW
+# --------------------------------------------------------------------------------------------
+
+
+def _pairs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    single = a.ndim == 2
+    if single:
+        a, b = a[None], b[None]
+    if a.ndim != 3 or b.ndim != 3 or a.shape[0] != b.shape[0] or a.shape[2] != b.shape[2]:
+        raise ValueError(f"expected paths (B, N, D) and (B, M, D), got {a.shape} and {b.shape}")
+    if a.shape[1] == 0 or b.shape[1] == 0:
+        raise ValueError("paths need at least one point")
+    return a, b, single
+
+
+def _dist(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Euclidean distance over the last axis, summed coordinate by coordinate so that the
+    batched and the reference DTW round alike."""
+    s = (p[..., 0] - q[..., 0]) ** 2
+    for d in range(1, p.shape[-1]):
+        s = s + (p[..., d] - q[..., d]) ** 2
+    return np.sqrt(s)
+
+
+def dtw_cost(a: np.ndarray, b: np.ndarray, *, chunk: int = 64) -> np.ndarray:
+    """Accumulated DTW cost of each pair of paths (Euclidean point distance).
+
+    Steps (1, 0), (0, 1), (1, 1), each adding the distance of the cell entered; the path runs
+    from (0, 0) to (N - 1, M - 1).
+
+    Parameters
+    ----------
+    a : (B, N, D) or (N, D) array
+    b : (B, M, D) or (M, D) array
+    chunk : int
+        Pairs processed together (a few arrays of (N + 1) * chunk floats: cache-sized).
+
+    Returns
+    -------
+    (B,) float64 array (a float for a single pair), in the units of the points.
+    """
+    a, b, single = _pairs(a, b)
+    n, m, dim = a.shape[1], b.shape[1], a.shape[2]
+    out = np.empty(a.shape[0])
+    for s in range(0, a.shape[0], chunk):
+        # Pair index last; b reversed so that the cells (i, k - i) of diagonal k meet
+        # contiguous slices of both paths.
+        aa = np.ascontiguousarray(a[s : s + chunk].transpose(2, 1, 0))  # (dim, n, nb)
+        br = np.ascontiguousarray(b[s : s + chunk, ::-1].transpose(2, 1, 0))  # (dim, m, nb)
+        nb = aa.shape[2]
+        # Buffers over rows i, shifted by one: position i + 1 holds row i, position 0 is row -1.
+        prev2 = np.full((n + 1, nb), np.inf)
+        prev1 = np.full((n + 1, nb), np.inf)
+        cur = np.full((n + 1, nb), np.inf)
+        tmp = np.empty((n, nb))
+        acc = np.empty((n, nb))
+        for k in range(n + m - 1):
+            lo, hi = max(0, k - m + 1), min(k, n - 1)
+            jlo = m - 1 - k + lo  # reversed index of column k - lo
+            ln = hi - lo + 1
+            c = acc[:ln]
+            t = tmp[:ln]
+            np.subtract(aa[0, lo : hi + 1], br[0, jlo : jlo + ln], out=c)
+            np.multiply(c, c, out=c)
+            for d in range(1, dim):
+                np.subtract(aa[d, lo : hi + 1], br[d, jlo : jlo + ln], out=t)
+                np.multiply(t, t, out=t)
+                np.add(c, t, out=c)
+            np.sqrt(c, out=c)
+            cur[lo] = np.inf  # row lo - 1 is outside diagonal k
+            if hi + 2 <= n:
+                cur[hi + 2 :] = np.inf
+            if k == 0:
+                cur[1] = c[0]
+            else:
+                # D[i-1, j] and D[i, j-1] lie on diagonal k-1 (positions i and i+1), D[i-1, j-1] on k-2.
+                dst = cur[lo + 1 : hi + 2]
+                np.minimum(prev1[lo : hi + 1], prev1[lo + 1 : hi + 2], out=dst)
+                np.minimum(dst, prev2[lo : hi + 1], out=dst)
+                np.add(dst, c, out=dst)
+            prev2, prev1, cur = prev1, cur, prev2
+        out[s : s + nb] = prev1[n]
+    return float(out[0]) if single else out
+
+
+def dtw_cost_reference(a: np.ndarray, b: np.ndarray) -> float:
+    """Plain O(N M) dynamic programme for one pair of paths (N, D), (M, D): the test oracle."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    n, m = len(a), len(b)
+    acc = np.full((n, m), np.inf)
+    for i in range(n):
+        for j in range(m):
+            c = float(_dist(a[i], b[j]))
+            if i == 0 and j == 0:
+                acc[i, j] = c
+                continue
+            best = np.inf
+            if i > 0:
+                best = min(best, acc[i - 1, j])
+            if j > 0:
+                best = min(best, acc[i, j - 1])
+            if i > 0 and j > 0:
+                best = min(best, acc[i - 1, j - 1])
+            acc[i, j] = c + best
+    return float(acc[-1, -1])
+
+
+def paper_measure(a: np.ndarray, b: np.ndarray, *, chunk: int = 512) -> np.ndarray:
+    """The paper's DTW number: accumulated cost / (N + M), per pair ((B,) array or a float)."""
+    a_arr = np.asarray(a)
+    b_arr = np.asarray(b)
+    return dtw_cost(a_arr, b_arr, chunk=chunk) / (a_arr.shape[-2] + b_arr.shape[-2])
+
+
+dtw_distance = paper_measure
+
+
+def resample_arclength(points: np.ndarray, n: int = 301) -> np.ndarray:
+    """Resample a polyline to ``n`` points equally spaced along its arc length.
+
+    Parameters
+    ----------
+    points : (K, D) array, K >= 1
+        Consecutive repeated points are allowed (zero-length segments are skipped).
+    n : int
+        Number of output points (>= 2).
+
+    Returns
+    -------
+    (n, D) float64 array from the first point to the last; a path of zero length gives ``n``
+    copies of its first point.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or len(p) == 0:
+        raise ValueError(f"expected (K, D) points with K >= 1, got {p.shape}")
+    if n < 2:
+        raise ValueError(f"need n >= 2 samples, got {n}")
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 0])
+    p = p[keep]
+    if len(p) == 1:
+        return np.repeat(p, n, axis=0)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    t = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(t, s, p[:, d]) for d in range(p.shape[1])], axis=1)
+
+
+# --------------------------------------------------------------------------------------------
+# Test sets
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class SetResult:
+    """The paper's DTW measure over one test set.
+
+    Attributes
+    ----------
+    name : str
+    mean, std : float
+        Mean and population standard deviation over the samples, px.
+    n : int
+    per_digit : dict
+        ``{digit: mean}`` (digits present only).
+    values : (n,) array
+        The per-sample measures, px.
+    """
+
+    name: str
+    mean: float
+    std: float
+    n: int
+    per_digit: dict[int, float] = field(default_factory=dict)
+    values: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    @classmethod
+    def from_values(cls, name: str, values: np.ndarray, labels: np.ndarray) -> "SetResult":
+        v = np.asarray(values, dtype=np.float64)
+        lab = np.asarray(labels)
+        per = {int(d): float(v[lab == d].mean()) for d in np.unique(lab)}
+        return cls(name, float(v.mean()), float(v.std()), int(v.size), per, v)
+
+    def to_dict(self, *, paper: bool = True) -> dict:
+        d: dict[str, Any] = {"mean": round(self.mean, 4), "std": round(self.std, 4), "n": self.n}
+        d["per_digit"] = {str(k): round(x, 4) for k, x in self.per_digit.items()}
+        if paper and self.name in VARIANTS:
+            d["paper"] = {m: {"mean": row[self.name][0], "std": row[self.name][1]} for m, row in PAPER_TABLE1.items()}
+        return d
+
+
+def evaluate_predictions(name: str, pred: np.ndarray, truth: np.ndarray, labels: np.ndarray) -> SetResult:
+    """The paper's measure between predicted and true (B, 301, 2) paths, as a :class:`SetResult`."""
+    return SetResult.from_values(name, paper_measure(pred, truth), labels)
+
+
+def evaluate_model(
+    model: "HandwritingModel",
+    *,
+    variants: Sequence[str] = VARIANTS,
+    per_digit: int = 300,
+    seed: int = DEFAULT_EVAL_SEED,
+    progress: bool = False,
+    on_set: Callable[[str], None] | None = None,
+) -> dict[str, SetResult]:
+    """Table 1 for one model: every variant generated fresh (``per_digit`` x 10, ``seed``).
+
+    Returns ``{variant: SetResult}`` in the order given.
+    """
+    from handwriting.datasets import make_dataset
+
+    out: dict[str, SetResult] = {}
+    for v in variants:
+        if v not in VARIANTS:
+            raise DatasetError(f"unknown test set {v!r} (choose from {', '.join(VARIANTS)})")
+        if on_set is not None:
+            on_set(v)
+        ds = make_dataset(v, per_digit=per_digit, seed=seed, progress=progress)
+        pred = model.predict_trajectories(np.asarray(ds.images, dtype=np.float32))
+        out[v] = evaluate_predictions(v, pred, np.asarray(ds.trajectories, dtype=np.float64), ds.labels)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Real handwriting
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Traces:
+    """Real digits with pen paths (the hand-traced MNIST evaluation file).
+
+    Attributes
+    ----------
+    images : (N, 28, 28) uint8, white ink on black.
+    labels : (N,) int64
+    paths : list of (K_i, 2) float64 arrays, pen positions in 28 x 28 pixels (x right, y down).
+    """
+
+    images: np.ndarray
+    labels: np.ndarray
+    paths: list[np.ndarray]
+
+
+def load_traces(path: Path | str) -> Traces:
+    """Read a traced-digit ``.npz`` (``images``, ``labels``, ``offsets``, ``points``).
+
+    Raises
+    ------
+    DatasetError
+        Missing file or missing/inconsistent fields.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DatasetError(f"traced-digit file {str(p)!r} does not exist")
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            images = np.asarray(z["images"])
+            labels = np.asarray(z["labels"]).astype(np.int64)
+            offsets = np.asarray(z["offsets"]).astype(np.int64)
+            points = np.asarray(z["points"], dtype=np.float64)
+    except KeyError as exc:
+        raise DatasetError(f"traced-digit file {str(p)!r} lacks the field {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - zip, pickle and format errors alike
+        raise DatasetError(f"traced-digit file {str(p)!r} cannot be read ({type(exc).__name__})") from None
+    n = len(images)
+    if (
+        images.shape[1:] != (28, 28)
+        or len(labels) != n
+        or offsets.shape != (n + 1,)
+        or points.ndim != 2
+        or points.shape[1] != 2
+        or offsets[0] != 0
+        or offsets[-1] != len(points)
+        or np.any(np.diff(offsets) < 1)
+    ):
+        raise DatasetError(f"traced-digit file {str(p)!r} has inconsistent fields")
+    paths = [points[offsets[i] : offsets[i + 1]] for i in range(n)]
+    return Traces(images.astype(np.uint8), labels, paths)
+
+
+def real_inputs(traces: Traces, mode: str = "pad") -> tuple[np.ndarray, list[np.ndarray]]:
+    """Network inputs (N, 40, 40) and the 2 x 3 affines network px -> MNIST px for each image."""
+    if mode == "pad":
+        from handwriting.mnist import pad_to_40
+
+        shift = np.array([[1.0, 0.0, -6.0], [0.0, 1.0, -6.0]])
+        return pad_to_40(traces.images), [shift] * len(traces.images)
+    if mode == "preprocess":
+        from handwriting.images import preprocess
+
+        xs, affs = [], []
+        for img in traces.images:
+            x, a = preprocess(img, return_transform=True)
+            xs.append(np.asarray(x, dtype=np.float32))
+            affs.append(np.asarray(a, dtype=np.float64))
+        return np.stack(xs), affs
+    raise DatasetError(f"unknown real-image mode {mode!r} (choose from pad, preprocess)")
+
+
+def evaluate_real(model: "HandwritingModel", path: Path | str, *, mode: str = "pad", n_points: int = 301) -> SetResult:
+    """The paper's DTW measure on real handwriting, in MNIST pixels (see the module text)."""
+    traces = load_traces(path)
+    x, affs = real_inputs(traces, mode)
+    pred = model.predict_trajectories(x)
+    mapped = np.stack([pred[i] @ affs[i][:, :2].T + affs[i][:, 2] for i in range(len(pred))])
+    a = np.stack([resample_arclength(p, n_points) for p in mapped])
+    b = np.stack([resample_arclength(p, n_points) for p in traces.paths])
+    return evaluate_predictions(REAL_SET, a, b, traces.labels)
+
+
+# --------------------------------------------------------------------------------------------
+# Figure and text
+# --------------------------------------------------------------------------------------------
+
+
+def _atomic_savefig(fig, path: Path) -> None:
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=folder)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format="png", dpi=110)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def draw_examples(
+    model: "HandwritingModel",
+    path: Path | str,
+    *,
+    variants: Sequence[str] = VARIANTS,
+    seed: int = DEFAULT_EVAL_SEED,
+    real: Path | str | None = None,
+    real_mode: str = "pad",
+) -> Path:
+    """Draw one example of each digit per test set, like the paper's Figure 3.
+
+    Each panel: the input image in grey, the true path in blue and the predicted path in red
+    (network pixels; real digits in MNIST pixels), the paper's DTW measure above it. Written
+    atomically as PNG.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from handwriting.datasets import make_dataset
+
+    path = Path(path)
+    rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = []
+    for v in variants:
+        ds = make_dataset(v, per_digit=1, seed=seed)
+        order = np.argsort(ds.labels, kind="stable")
+        imgs = np.asarray(ds.images, dtype=np.float32)[order]
+        rows.append((v, imgs, np.asarray(ds.trajectories, dtype=np.float64)[order], model.predict_trajectories(imgs)))
+    if real is not None:
+        traces = load_traces(real)
+        pick = [int(np.flatnonzero(traces.labels == d)[0]) for d in range(10) if np.any(traces.labels == d)]
+        sub = Traces(traces.images[pick], traces.labels[pick], [traces.paths[i] for i in pick])
+        x, affs = real_inputs(sub, real_mode)
+        pred = model.predict_trajectories(x)
+        mapped = [pred[i] @ affs[i][:, :2].T + affs[i][:, 2] for i in range(len(pred))]
+        rows.append(
+            (
+                REAL_SET,
+                sub.images.astype(np.float32) / 255.0,
+                np.stack([resample_arclength(p) for p in sub.paths]),
+                np.stack([resample_arclength(p) for p in mapped]),
+            )
+        )
+    ncol = max(len(r[1]) for r in rows)
+    fig, axes = plt.subplots(len(rows), ncol, figsize=(1.25 * ncol, 1.35 * len(rows)), squeeze=False)
+    for r, (name, imgs, truth, pred) in enumerate(rows):
+        for c in range(ncol):
+            ax = axes[r, c]
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if c >= len(imgs):
+                ax.axis("off")
+                continue
+            size = imgs[c].shape[0]
+            ax.imshow(np.clip(imgs[c], 0, 1), cmap="gray", vmin=0, vmax=1, extent=(0, size, size, 0))
+            ax.plot(truth[c][:, 0], truth[c][:, 1], color="tab:blue", lw=1.2)
+            ax.plot(pred[c][:, 0], pred[c][:, 1], color="tab:red", lw=1.2)
+            d = float(paper_measure(resample_arclength(pred[c]), resample_arclength(truth[c]))) if name == REAL_SET else float(paper_measure(pred[c], truth[c]))
+            ax.set_title(f"{d:.2f} px", fontsize=7, pad=2)
+            if c == 0:
+                ax.set_ylabel(name, fontsize=8)
+    fig.suptitle("blue: true path, red: predicted (paper's DTW measure above each)", fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    try:
+        _atomic_savefig(fig, path)
+    finally:
+        plt.close(fig)
+    return path
+
+
+def format_table(results: dict[str, SetResult], *, label: str = "this model") -> str:
+    """A plain-text table: our mean +- std beside the paper's three models, one row per set."""
+    cols = [label] + list(PAPER_TABLE1)
+    head = f"{'test set':<11}" + "".join(f"{c:>22}" for c in cols)
+    lines = [head, "-" * len(head)]
+    for name, r in results.items():
+        cells = [f"{r.mean:.3f} +- {r.std:.3f}"]
+        for row in PAPER_TABLE1.values():
+            cells.append(f"{row[name][0]:.2f} +- {row[name][1]:.2f}" if name in row else "")
+        lines.append(f"{name:<11}" + "".join(f"{c:>22}" for c in cells) + f"   (n = {r.n})")
+    return "\n".join(lines)
+
+
+def results_json(results: dict[str, SetResult]) -> dict:
+    """The ``handwrite evaluate --json`` object: ``{set: {"mean", "std", "n", "per_digit", "paper"}}``."""
+    return {name: r.to_dict() for name, r in results.items()}
+
+
+# --------------------------------------------------------------------------------------------
+# Command line
+# --------------------------------------------------------------------------------------------
+
+
+def _seed_arg(text: str) -> int:
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed >= 0, got {text!r}") from None
+    if v < 0 or v >= 2**32:
+        raise argparse.ArgumentTypeError(f"expected an integer seed in [0, 2^32), got {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _sets_arg(text: str) -> list[str]:
+    import argparse
+
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if n not in VARIANTS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown test set {', '.join(bad) or text!r} (choose from {', '.join(VARIANTS)})")
+    return names
+
+
+def evaluate_parser(parser_cls: type) -> Any:
+    p = parser_cls(
+        prog="handwrite evaluate",
+        description="Measure a model with the paper's DTW measure on the five test sets, generated fresh "
+        "from a seed (Table 1), optionally on real hand-traced digits.",
+    )
+    p.add_argument("--model", type=Path, default=None, help="model file (default: the shipped model)")
+    p.add_argument("--per-digit", type=_positive_int, default=300, help="test samples per digit and set (default 300)")
+    p.add_argument("--seed", type=_seed_arg, default=DEFAULT_EVAL_SEED, help=f"seed of the test sets (default {DEFAULT_EVAL_SEED})")
+    p.add_argument("--sets", type=_sets_arg, default=list(VARIANTS), help="comma-separated subset of the five sets")
+    p.add_argument("--real", type=Path, default=None, help="also measure on a hand-traced digit file (.npz)")
+    p.add_argument("--real-mode", choices=("pad", "preprocess"), default="pad",
+                   help="28 x 28 -> 40 x 40 by zero-padding (default) or through handwriting.preprocess")
+    p.add_argument("--figure", type=Path, default=None, help="write example predictions as a PNG (like the paper's Fig. 3)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default min(2, CPUs))")
+    p.add_argument("--debug", action="store_true")
+    return p
+
+
+def _check_png_target(path: Path) -> None:
+    if path.is_dir():
+        raise OutputError(f"figure path {str(path)!r} is a folder, expected a file")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f"cannot write {str(path)!r}: folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise OutputError(f"cannot write {str(path)!r}: folder {str(parent)!r} is not writable")
+
+
+def cli_evaluate(argv: Sequence[str], parser_cls: type) -> int:
+    """``handwrite evaluate``: returns the exit status (errors raise typed exceptions)."""
+    args = evaluate_parser(parser_cls).parse_args(list(argv))
+    if args.figure is not None:
+        _check_png_target(args.figure)
+    if args.real is not None and not args.real.is_file():
+        raise DatasetError(f"traced-digit file {str(args.real)!r} does not exist")
+    import torch
+
+    torch.set_num_threads(args.threads or max(1, min(2, os.cpu_count() or 1)))
+    from handwriting.models import load_model
+    from handwriting.progress import Progress
+
+    model = load_model(args.model)
+    t0 = time.perf_counter()
+    results: dict[str, SetResult] = {}
+    with Progress(len(args.sets) + (args.real is not None), "evaluate") as bar:
+        for v in args.sets:
+            bar.set_postfix(v)
+            results.update(evaluate_model(model, variants=[v], per_digit=args.per_digit, seed=args.seed))
+            bar.update(1)
+        if args.real is not None:
+            bar.set_postfix(REAL_SET)
+            results[REAL_SET] = evaluate_real(model, args.real, mode=args.real_mode)
+            bar.update(1)
+    seconds = time.perf_counter() - t0
+    if args.figure is not None:
+        draw_examples(model, args.figure, variants=args.sets, seed=args.seed, real=args.real, real_mode=args.real_mode)
+    if args.json:
+        print(json.dumps(results_json(results), indent=2))
+    else:
+        src = args.model if args.model is not None else "shipped model"
+        print(f"model: {src} ({model.arch}, {model.n_parameters} parameters); test sets: {args.per_digit} per digit, seed {args.seed}")
+        print("paper's DTW measure (accumulated cost / (N + M)), pixels")
+        print(format_table(results))
+        if REAL_SET in results:
+            r = results[REAL_SET]
+            per = ", ".join(f"{k}: {x:.2f}" for k, x in r.per_digit.items())
+            print(f"real handwriting ({args.real_mode}, MNIST px): per digit {per}")
+        print(f"evaluated in {seconds:.1f} s" + (f"; figure {args.figure}" if args.figure is not None else ""))
+    return 0

@@ -1,0 +1,944 @@
+"""Training of the image-to-DMP networks (``handwrite train``).
+
+One function does the work, :func:`train`, driven by a :class:`TrainConfig`:
+
+1. Data: dataset files (:func:`handwriting.datasets.load_dataset`) and/or sets generated on the
+   spot (:class:`GenSpec`: s-MNIST digits of a given seed, count and :class:`DigitStyle`),
+   concatenated, then split 70/15/15 (:func:`handwriting.datasets.split_indices`); the network
+   trains on the 70 %, early stopping watches the 15 % validation part, the last 15 % is unused
+   (test sets are generated fresh by :mod:`handwriting.evaluate`).
+2. CIMEDNet's convolutions are pre-trained as a digit classifier (:mod:`handwriting.mnist`) on
+   MNIST IDX files (``mnist_dir``), or taken from a saved classifier, or, without either, on
+   the labelled synthetic training digits (recorded in the model file).
+3. Loss on each batch: ``"params"``, the authors' MSE on the min-max scaled parameters;
+   ``"trajectory"``, the mean Euclidean distance in px between the differentiable roll-out of
+   the predicted DMP (:func:`handwriting.dmp.rollout_torch`) and the true pen path; ``"both"``,
+   their sum (trajectory term weighted by ``traj_weight``).
+4. AdamW (or Adam), linear warm-up then cosine decay per step, optional on-the-fly image
+   augmentation (:func:`augment_batch`), validation after every epoch (mean point distance of
+   the roll-out, px), best-validation weights kept, early stop after ``patience`` epochs
+   without improvement.
+5. A checkpoint after every epoch (``run_dir/checkpoint.pt``: weights, optimiser, schedule,
+   RNG state, history, config), so ``resume=True`` continues a run exactly where it stopped.
+
+Determinism: the epoch's shuffling and augmentation draw from generators seeded by
+``(seed, epoch)``; dropout from torch's global generator, saved in the checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+from handwriting import dmp as dmpmod
+from handwriting.errors import DatasetError, ModelError
+from handwriting.models import (
+    CIMEDNet,
+    HandwritingModel,
+    ParamScaler,
+    atomic_torch_save,
+    build_network,
+    count_parameters,
+    save_model,
+)
+
+__all__ = [
+    "GenSpec",
+    "TrainConfig",
+    "TrainResult",
+    "AUGMENTATIONS",
+    "augment_batch",
+    "load_training_data",
+    "train",
+    "cli_train",
+]
+
+AUGMENTATIONS = ("saltpepper", "awgn", "blur", "contrast", "stroke", "clutter")
+LOSSES = ("params", "trajectory", "both")
+CHECKPOINT_NAME = "checkpoint.pt"
+CLASSIFIER_NAME = "classifier.pt"
+
+
+# --------------------------------------------------------------------------------------------
+# Settings
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GenSpec:
+    """A training set generated on the spot: ``per_digit`` x 10 s-MNIST digits.
+
+    Attributes
+    ----------
+    per_digit : int
+    seed : int
+        Generation seed (keep it apart from the evaluation seed,
+        :data:`handwriting.evaluate.DEFAULT_EVAL_SEED`).
+    style : dict
+        :class:`handwriting.digits.DigitStyle` fields (empty: the authors' style).
+    """
+
+    per_digit: int = 2000
+    seed: int = 0
+    style: dict = field(default_factory=dict)
+
+    @classmethod
+    def parse(cls, text: str) -> "GenSpec":
+        """From ``"per_digit=2000,seed=0,width=1.5,width_jitter=0.5,sigma=0.5"``."""
+        from handwriting.digits import DigitStyle
+
+        kv: dict[str, Any] = {}
+        for part in [p.strip() for p in text.split(",") if p.strip()]:
+            if "=" not in part:
+                raise DatasetError(f"bad generation spec {text!r}: expected key=value items")
+            k, v = (s.strip() for s in part.split("=", 1))
+            kv[k.replace("-", "_")] = v
+        try:
+            per_digit = int(kv.pop("per_digit", 2000))
+            seed = int(kv.pop("seed", 0))
+        except ValueError:
+            raise DatasetError(f"bad generation spec {text!r}: per_digit and seed must be integers") from None
+        fields = {f.name: f.type for f in dataclasses.fields(DigitStyle)}
+        style: dict[str, Any] = {}
+        for k, v in kv.items():
+            if k not in fields:
+                raise DatasetError(
+                    f"bad generation spec {text!r}: unknown key {k!r} (choose from per_digit, seed, {', '.join(fields)})"
+                )
+            if k in ("affine", "antialias"):
+                style[k] = v.lower() in ("1", "true", "yes", "on")
+            else:
+                try:
+                    style[k] = float(v)
+                except ValueError:
+                    raise DatasetError(f"bad generation spec {text!r}: {k} must be a number") from None
+        if per_digit < 1 or seed < 0:
+            raise DatasetError(f"bad generation spec {text!r}: per_digit >= 1 and seed >= 0 needed")
+        DigitStyle(**style)  # validates
+        return cls(per_digit, seed, style)
+
+    def to_dict(self) -> dict:
+        return {"per_digit": self.per_digit, "seed": self.seed, "style": dict(self.style)}
+
+
+@dataclass
+class TrainConfig:
+    """Everything that defines a training run (stored in checkpoints and model files).
+
+    Attributes
+    ----------
+    arch : {"imednet", "cimednet"}
+    pooling : bool
+        CIMEDNet with max-pooling (0.7 M parameters) or the authors' unpooled encoder (12.4 M).
+    hidden : list of int, optional
+        Hidden sizes (default: the paper's).
+    activation : str
+        Fully connected hidden activation (the paper: tanh).
+    dropout : float
+    batchnorm : bool
+    freeze_conv : bool
+        Keep the pre-trained convolutions fixed (the paper's "frozen" regime).
+    pretrain : {"auto", "none"}
+        ``"auto"``: pre-train CIMEDNet's convolutions (MNIST if ``mnist_dir``, a saved
+        classifier if ``pretrained_conv``, else the labelled synthetic training digits).
+    mnist_dir, pretrained_conv : str, optional
+    pretrain_epochs : int
+    data : list of str
+        Dataset files (``handwrite dataset``).
+    gen : list of GenSpec
+        Sets generated on the spot (default, when ``data`` is empty: 2000 per digit, seed 0).
+    split_seed : int
+        Seed of the 70/15/15 split.
+    epochs, patience, batch_size : int
+    lr, weight_decay, warmup_epochs, min_lr_ratio : float
+    optimizer : {"adamw", "adam"}
+    schedule : {"cosine", "constant"}
+    loss : {"params", "trajectory", "both"}
+    traj_weight : float
+    augment : list of str
+        On-the-fly augmentations (:data:`AUGMENTATIONS`).
+    aug_prob : float
+        Probability of each augmentation per sample.
+    seed : int
+        Weights initialisation, shuffling, augmentation, dropout.
+    threads : int
+        torch intra-op threads.
+    """
+
+    arch: str = "cimednet"
+    pooling: bool = True
+    hidden: list[int] | None = None
+    activation: str = "tanh"
+    dropout: float = 0.0
+    batchnorm: bool = False
+    freeze_conv: bool = False
+    pretrain: str = "auto"
+    mnist_dir: str | None = None
+    pretrained_conv: str | None = None
+    pretrain_epochs: int = 10
+    data: list[str] = field(default_factory=list)
+    gen: list[GenSpec] = field(default_factory=list)
+    split_seed: int = 0
+    epochs: int = 300
+    patience: int = 60
+    batch_size: int = 128
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    warmup_epochs: float = 3.0
+    min_lr_ratio: float = 0.01
+    optimizer: str = "adamw"
+    schedule: str = "cosine"
+    loss: str = "trajectory"
+    traj_weight: float = 1.0
+    augment: list[str] = field(default_factory=list)
+    aug_prob: float = 0.5
+    seed: int = 0
+    threads: int = 2
+
+    def __post_init__(self) -> None:
+        if self.arch not in ("imednet", "cimednet"):
+            raise ModelError(f"unknown architecture {self.arch!r} (choose from imednet, cimednet)")
+        if self.loss not in LOSSES:
+            raise ModelError(f"unknown loss {self.loss!r} (choose from {', '.join(LOSSES)})")
+        if self.optimizer not in ("adamw", "adam"):
+            raise ModelError(f"unknown optimizer {self.optimizer!r} (choose from adamw, adam)")
+        if self.schedule not in ("cosine", "constant"):
+            raise ModelError(f"unknown schedule {self.schedule!r} (choose from cosine, constant)")
+        if self.pretrain not in ("auto", "none"):
+            raise ModelError(f"unknown pretrain mode {self.pretrain!r} (choose from auto, none)")
+        bad = [a for a in self.augment if a not in AUGMENTATIONS]
+        if bad:
+            raise ModelError(f"unknown augmentation {', '.join(bad)} (choose from {', '.join(AUGMENTATIONS)})")
+        self.gen = [g if isinstance(g, GenSpec) else GenSpec(**g) for g in self.gen]
+        if self.epochs < 1 or self.batch_size < 1 or self.patience < 1:
+            raise ModelError("epochs, batch size and patience must be positive")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise ModelError(f"learning rate must be positive, got {self.lr}")
+
+    def arch_kwargs(self) -> dict:
+        kw: dict[str, Any] = {"activation": self.activation, "dropout": float(self.dropout), "batchnorm": bool(self.batchnorm)}
+        if self.hidden is not None:
+            kw["hidden"] = [int(h) for h in self.hidden]
+        if self.arch == "cimednet":
+            kw["pooling"] = bool(self.pooling)
+        return kw
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["gen"] = [g.to_dict() for g in self.gen]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        kw = {k: v for k, v in d.items() if k in names}
+        kw["gen"] = [GenSpec(int(g["per_digit"]), int(g["seed"]), dict(g.get("style", {}))) for g in kw.get("gen", [])]
+        return cls(**kw)
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` returns.
+
+    Attributes
+    ----------
+    model : HandwritingModel
+        The best-validation weights.
+    history : list of dict
+        Per epoch: ``epoch``, ``train_loss``, ``val_px`` (mean point distance), ``lr``, ``seconds``.
+    best_epoch : int
+    best_val_px : float
+    seconds : float
+        Training time of this call (excluding data generation and pre-training).
+    stopped_early : bool
+    """
+
+    model: HandwritingModel
+    history: list[dict]
+    best_epoch: int
+    best_val_px: float
+    seconds: float
+    stopped_early: bool
+
+
+# --------------------------------------------------------------------------------------------
+# Data
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TrainingData:
+    """Arrays of the whole pool and the split (images (N, 40, 40) float32, trajectories
+    (N, 301, 2) float32, labels (N,), dmp (N, 55))."""
+
+    images: np.ndarray
+    trajectories: np.ndarray
+    labels: np.ndarray
+    dmp: np.ndarray
+    train_idx: np.ndarray
+    val_idx: np.ndarray
+    description: list[dict]
+    fingerprint: str
+
+
+def _fingerprint(*arrays: np.ndarray) -> str:
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:16]
+
+
+def load_training_data(cfg: TrainConfig, *, progress: bool = False) -> TrainingData:
+    """Read the dataset files and generate the sets of ``cfg``, concatenate, split.
+
+    Raises
+    ------
+    DatasetError
+        A file is missing or malformed, or there are too few samples to split.
+    """
+    from handwriting.datasets import load_dataset, make_dataset, split_indices
+    from handwriting.digits import DigitStyle
+
+    parts = []
+    desc: list[dict] = []
+    for path in cfg.data:
+        ds = load_dataset(path)
+        parts.append(ds)
+        desc.append({"file": Path(path).name, "variant": ds.variant, "seed": int(ds.seed), "n": len(ds)})
+    gens = cfg.gen if (cfg.gen or cfg.data) else [GenSpec()]
+    for g in gens:
+        ds = make_dataset("s-mnist", per_digit=g.per_digit, seed=g.seed, progress=progress, style=DigitStyle(**g.style))
+        parts.append(ds)
+        desc.append({"generated": "s-mnist", **g.to_dict(), "n": len(ds)})
+    images = np.concatenate([p.images for p in parts]).astype(np.float32)
+    trajs = np.concatenate([p.trajectories for p in parts]).astype(np.float32)
+    labels = np.concatenate([p.labels for p in parts]).astype(np.int64)
+    params = np.concatenate([p.dmp for p in parts]).astype(np.float64)
+    n = len(labels)
+    if n < 10:
+        raise DatasetError(f"training needs at least 10 samples, got {n}")
+    tr, va, _te = split_indices(n, seed=cfg.split_seed)
+    if len(va) == 0:
+        raise DatasetError(f"{n} samples leave no validation samples")
+    return TrainingData(images, trajs, labels, params, tr, va, desc, _fingerprint(labels, images[:: max(1, n // 64)]))
+
+
+# --------------------------------------------------------------------------------------------
+# Augmentation (on the fly, torch)
+# --------------------------------------------------------------------------------------------
+
+
+def _motion_kernels(length: torch.Tensor, angle: torch.Tensor, size: int = 9) -> torch.Tensor:
+    """(B, size, size) normalised line kernels of the given lengths (px) and angles (rad)."""
+    r = size // 2
+    ys, xs = torch.meshgrid(torch.arange(-r, r + 1.0), torch.arange(-r, r + 1.0), indexing="ij")
+    c, s = torch.cos(angle)[:, None, None], -torch.sin(angle)[:, None, None]  # y down
+    along = xs[None] * c + ys[None] * s
+    across = -xs[None] * s + ys[None] * c
+    half = (length / 2)[:, None, None]
+    k = torch.clamp(1 - across.abs(), min=0) * torch.clamp(half + 0.5 - along.abs(), min=0, max=1)
+    return k / k.sum(dim=(1, 2), keepdim=True)
+
+
+def _gauss_kernels(sigma: torch.Tensor, size: int = 7) -> torch.Tensor:
+    r = size // 2
+    ys, xs = torch.meshgrid(torch.arange(-r, r + 1.0), torch.arange(-r, r + 1.0), indexing="ij")
+    s2 = (2 * sigma.clamp(min=1e-3) ** 2)[:, None, None]
+    k = torch.exp(-(xs[None] ** 2 + ys[None] ** 2) / s2)
+    return k / k.sum(dim=(1, 2), keepdim=True)
+
+
+def _per_sample_conv(x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """Convolve each (40, 40) image with its own kernel, replicate border. x (B, 40, 40), k (B, s, s)."""
+    b, s = x.shape[0], k.shape[-1]
+    xp = nn.functional.pad(x[None], (s // 2,) * 4, mode="replicate")
+    return nn.functional.conv2d(xp, k[:, None], groups=b)[0]
+
+
+def augment_batch(x: torch.Tensor, kinds: Sequence[str], gen: torch.Generator, prob: float = 0.5) -> torch.Tensor:
+    """Random image corruptions, each applied to a sample with probability ``prob``.
+
+    Parameters
+    ----------
+    x : (B, 40, 40) float32 tensor, clean images in [0, 1] (not modified).
+    kinds : subset of :data:`AUGMENTATIONS`, applied in this order:
+        ``"stroke"``: thicker or thinner ink (3 x 3 grey dilation or erosion) and a Gaussian
+        blur of sigma U(0, 1.2) px (MNIST-like strokes);
+        ``"saltpepper"``: a fraction U(0, 0.15) of the foreground pixels (>= 0.5) set to 0 or 1
+        (the paper's s-MNIST generation);
+        ``"contrast"``: ink scaled to a maximum U(0.25, 1) over a background U(0, 0.2);
+        ``"blur"``: motion blur of length U(2, 7) px at a random angle;
+        ``"clutter"``: a few short random line segments (ink that belongs to no stroke);
+        ``"awgn"``: Gaussian noise of sigma U(0, 0.45) (covers SNR 19 to 7 dB).
+    gen : torch.Generator
+    prob : float
+
+    Returns
+    -------
+    (B, 40, 40) float32 tensor (not clipped, like the noisy test sets).
+    """
+    b = x.shape[0]
+    out = x.clone()
+
+    def pick() -> torch.Tensor:
+        return torch.rand(b, generator=gen) < prob
+
+    def u(lo: float, hi: float, n: int = b) -> torch.Tensor:
+        return lo + (hi - lo) * torch.rand(n, generator=gen)
+
+    if "stroke" in kinds:
+        m = pick()
+        if m.any():
+            sub = out[m][:, None]
+            mode = torch.rand(int(m.sum()), generator=gen)
+            dil = nn.functional.max_pool2d(sub, 3, stride=1, padding=1)
+            ero = -nn.functional.max_pool2d(-sub, 3, stride=1, padding=1)
+            # A half-step dilation too (average of original and dilated): 0.5 px thicker.
+            half = 0.5 * (sub + dil)
+            sel = torch.where((mode < 0.4)[:, None, None, None], dil, torch.where((mode < 0.75)[:, None, None, None], half, torch.where((mode < 0.85)[:, None, None, None], ero, sub)))
+            sel = sel[:, 0]
+            blurred = _per_sample_conv(sel, _gauss_kernels(u(0.05, 1.2, len(sel))))
+            out[m] = blurred
+    if "saltpepper" in kinds:
+        m = pick()
+        frac = u(0.0, 0.15)
+        fg = out >= 0.5
+        hit = (torch.rand(out.shape, generator=gen) < frac[:, None, None]) & fg & m[:, None, None]
+        val = (torch.rand(out.shape, generator=gen) < 0.5).float()
+        out = torch.where(hit, val, out)
+    if "contrast" in kinds:
+        m = pick()
+        hi = u(0.25, 1.0)
+        lo = u(0.0, 0.2) * hi
+        scaled = lo[:, None, None] + (hi - lo)[:, None, None] * out
+        out = torch.where(m[:, None, None], scaled, out)
+    if "blur" in kinds:
+        m = pick()
+        if m.any():
+            n = int(m.sum())
+            k = _motion_kernels(u(2.0, 7.0, n), u(0.0, math.pi, n))
+            out[m] = _per_sample_conv(out[m], k)
+    if "clutter" in kinds:
+        m = pick() & (torch.rand(b, generator=gen) < 0.5)
+        if m.any():
+            idx = torch.nonzero(m)[:, 0]
+            ys, xs = torch.meshgrid(torch.arange(40.0) + 0.5, torch.arange(40.0) + 0.5, indexing="ij")
+            for i in idx.tolist():
+                for _ in range(int(torch.randint(1, 3, (1,), generator=gen))):
+                    p0 = torch.rand(2, generator=gen) * 40
+                    ang = float(torch.rand(1, generator=gen)) * math.pi
+                    ln = 2 + float(torch.rand(1, generator=gen)) * 6
+                    d = torch.tensor([math.cos(ang), math.sin(ang)])
+                    rel_x, rel_y = xs - p0[0], ys - p0[1]
+                    t = (rel_x * d[0] + rel_y * d[1]).clamp(0, ln)
+                    dist = torch.hypot(rel_x - t * d[0], rel_y - t * d[1])
+                    ink = (dist <= 0.9).float() * float(out[i].max().clamp(min=0.3))
+                    out[i] = torch.maximum(out[i], ink)
+    if "awgn" in kinds:
+        m = pick()
+        sigma = u(0.0, 0.45) * m.float()
+        out = out + sigma[:, None, None] * torch.randn(out.shape, generator=gen)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Training
+# --------------------------------------------------------------------------------------------
+
+
+def _pretrain_conv(cfg: TrainConfig, data: TrainingData | None, run_dir: Path, log: Callable[[str], None]) -> dict:
+    """Pre-trained classifier dict (:meth:`handwriting.mnist.PretrainResult.to_dict`)."""
+    from handwriting import mnist
+
+    if cfg.pretrained_conv:
+        d = mnist.load_classifier_file(cfg.pretrained_conv)
+        log(f"pre-trained convolutions from {cfg.pretrained_conv} ({d.get('source')}, accuracy {d.get('test_accuracy')})")
+        return d
+    pcfg = mnist.PretrainConfig(epochs=cfg.pretrain_epochs, seed=cfg.seed)
+    if cfg.mnist_dir:
+        imgs, labels, _ = mnist.load_mnist(cfg.mnist_dir, "train", exclude_eval=True)
+        timgs, tlabels, _ = mnist.load_mnist(cfg.mnist_dir, "test")
+        log(f"pre-training the convolutions as an MNIST classifier on {len(imgs)} images, {pcfg.epochs} epochs")
+        res = mnist.pretrain_classifier(mnist.pad_to_40(imgs), labels, pcfg, test=(mnist.pad_to_40(timgs), tlabels), source="mnist")
+    else:
+        log("no MNIST folder given: pre-training the convolutions on the labelled synthetic training digits")
+        assert data is not None
+        tr, va = data.train_idx, data.val_idx
+        res = mnist.pretrain_classifier(
+            np.clip(data.images[tr], 0, 1), data.labels[tr], pcfg, test=(np.clip(data.images[va], 0, 1), data.labels[va]), source="synthetic"
+        )
+    log(f"classifier: {res.source}, {res.n_train} images, held-out accuracy {res.test_accuracy:.4f}, {res.seconds:.0f} s")
+    d = res.to_dict()
+    atomic_torch_save(d, run_dir / CLASSIFIER_NAME)
+    return d
+
+
+def _lr_lambda(cfg: TrainConfig, steps_per_epoch: int) -> Callable[[int], float]:
+    total = cfg.epochs * steps_per_epoch
+    warm = max(1, int(cfg.warmup_epochs * steps_per_epoch))
+
+    def f(step: int) -> float:
+        if step < warm:
+            return (step + 1) / warm
+        if cfg.schedule == "constant":
+            return 1.0
+        t = min(1.0, (step - warm) / max(1, total - warm))
+        return cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * t))
+
+    return f
+
+
+def _traj_distance(pred_traj: torch.Tensor, true_traj: torch.Tensor) -> torch.Tensor:
+    """(B,) mean Euclidean point distance, px (smoothed at 0 for a finite gradient)."""
+    return torch.sqrt(((pred_traj - true_traj) ** 2).sum(-1) + 1e-6).mean(-1)
+
+
+def _loss(out: torch.Tensor, target_scaled: torch.Tensor, true_traj: torch.Tensor, scaler: ParamScaler, cfg: TrainConfig) -> torch.Tensor:
+    terms = []
+    if cfg.loss in ("params", "both"):
+        terms.append(((out - target_scaled) ** 2).mean())
+    if cfg.loss in ("trajectory", "both"):
+        roll = dmpmod.rollout_torch(scaler.unscale_torch(out))
+        terms.append(cfg.traj_weight * _traj_distance(roll, true_traj).mean())
+    return sum(terms)  # type: ignore[return-value]
+
+
+@torch.no_grad()
+def _validate(net: nn.Module, x: torch.Tensor, traj: torch.Tensor, scaler: ParamScaler, bs: int = 1000) -> float:
+    net.eval()
+    total = 0.0
+    for i in range(0, len(x), bs):
+        roll = dmpmod.rollout_torch(scaler.unscale_torch(net(x[i : i + bs])))
+        total += float(_traj_distance(roll, traj[i : i + bs]).sum())
+    return total / max(len(x), 1)
+
+
+def _check_resume_compatible(saved: TrainConfig, cfg: TrainConfig) -> None:
+    keys = ("arch", "pooling", "hidden", "activation", "dropout", "batchnorm", "freeze_conv", "data", "gen", "loss", "batch_size", "seed")
+    a, b = saved.to_dict(), cfg.to_dict()
+    diff = [k for k in keys if a[k] != b[k]]
+    if diff:
+        raise ModelError(f"the checkpoint was made with other settings ({', '.join(diff)}); resume with the same options or start afresh")
+
+
+def train(
+    cfg: TrainConfig,
+    *,
+    run_dir: Path | str,
+    resume: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+    log_every: int = 10,
+) -> TrainResult:
+    """Train a network as ``cfg`` says; checkpoints go to ``run_dir``.
+
+    Parameters
+    ----------
+    cfg : TrainConfig
+    run_dir : path
+        Folder of ``checkpoint.pt`` (written after every epoch), ``classifier.pt`` and
+        ``log.jsonl`` (one line of metrics per epoch).
+    resume : bool
+        Continue from ``run_dir/checkpoint.pt`` (its settings must match ``cfg``; ``epochs``
+        and ``patience`` may differ).
+    progress : bool
+        A progress bar on stderr when it is a terminal.
+    log : callable(str), optional
+        Receives status lines (default: print to stderr).
+    log_every : int
+        Epochs between status lines.
+
+    Raises
+    ------
+    DatasetError, ModelError
+        Bad data, a missing or incompatible checkpoint.
+    """
+    from handwriting.progress import Progress
+
+    say = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    run_dir = Path(run_dir)
+    ckpt_path = run_dir / CHECKPOINT_NAME
+    ckpt = None
+    if resume:
+        if not ckpt_path.is_file():
+            raise ModelError(f"no checkpoint to resume from at {str(ckpt_path)!r}")
+        try:
+            ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=True)
+            saved_cfg = TrainConfig.from_dict(ckpt["config"])
+        except Exception as exc:  # noqa: BLE001
+            raise ModelError(f"checkpoint {str(ckpt_path)!r} cannot be read ({type(exc).__name__})") from None
+        _check_resume_compatible(saved_cfg, cfg)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(max(1, int(cfg.threads)))
+    torch.manual_seed(cfg.seed)
+
+    data = load_training_data(cfg, progress=progress)
+    if ckpt is not None and ckpt.get("data_fingerprint") != data.fingerprint:
+        raise ModelError("the training data differ from the checkpoint's (files changed?)")
+    dcfg = dmpmod.DEFAULT
+    tr, va = data.train_idx, data.val_idx
+    scaler = ParamScaler.fit(data.dmp[tr], dcfg) if ckpt is None else ParamScaler.from_dict(ckpt["scaler"])
+
+    net = build_network(cfg.arch, **cfg.arch_kwargs())
+    pre_info: dict | None = None
+    if isinstance(net, CIMEDNet) and ckpt is None and cfg.pretrain == "auto":
+        pre = _pretrain_conv(cfg, data, run_dir, say)
+        net.load_conv_from(pre["state_dict"])
+        pre_info = {k: v for k, v in pre.items() if k != "state_dict"}
+    elif ckpt is not None:
+        pre_info = ckpt.get("pretraining")
+    if isinstance(net, CIMEDNet) and cfg.freeze_conv:
+        for p in net.conv_parameters():
+            p.requires_grad_(False)
+    params = [p for p in net.parameters() if p.requires_grad]
+    opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
+    opt = opt_cls(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    x_tr = torch.from_numpy(data.images[tr])
+    t_tr = torch.from_numpy(data.trajectories[tr])
+    s_tr = torch.from_numpy(scaler.scale(data.dmp[tr], dcfg).astype(np.float32))
+    x_va = torch.from_numpy(np.ascontiguousarray(data.images[va]))
+    t_va = torch.from_numpy(np.ascontiguousarray(data.trajectories[va]))
+    steps_per_epoch = math.ceil(len(tr) / cfg.batch_size)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, _lr_lambda(cfg, steps_per_epoch))
+
+    history: list[dict] = []
+    start_epoch = 0
+    best_val, best_epoch, bad_epochs = math.inf, -1, 0
+    best_state = {k: v.clone() for k, v in net.state_dict().items()}
+    prior_seconds = 0.0
+    if ckpt is not None:
+        net.load_state_dict(ckpt["net"])
+        opt.load_state_dict(ckpt["optimizer"])
+        sched.load_state_dict(ckpt["scheduler"])
+        history = list(ckpt["history"])
+        start_epoch = int(ckpt["epoch"])
+        best_val, best_epoch, bad_epochs = float(ckpt["best_val"]), int(ckpt["best_epoch"]), int(ckpt["bad_epochs"])
+        best_state = ckpt["best_state"]
+        prior_seconds = float(ckpt.get("seconds", 0.0))
+        torch.set_rng_state(ckpt["torch_rng"])
+        say(f"resuming {str(ckpt_path)!r} after epoch {start_epoch} (best val {best_val:.4f} px at epoch {best_epoch})")
+
+    n_params = count_parameters(net)
+    say(
+        f"training {cfg.arch}{' pooled' if cfg.arch == 'cimednet' and cfg.pooling else ''}"
+        f"{' (frozen convolutions)' if cfg.freeze_conv else ''}: {n_params} parameters "
+        f"({count_parameters(net, trainable_only=True)} trainable), {len(tr)} train / {len(va)} val samples, "
+        f"loss {cfg.loss}, augment {','.join(cfg.augment) or 'none'}"
+    )
+    t_start = time.perf_counter()
+    stopped_early = False
+    log_file = run_dir / "log.jsonl"
+    with Progress(cfg.epochs, "train", enabled=None if progress else False) as bar:
+        bar.update(start_epoch)
+        for epoch in range(start_epoch, cfg.epochs):
+            if bad_epochs >= cfg.patience:
+                stopped_early = True
+                break
+            t_ep = time.perf_counter()
+            net.train()
+            gen = torch.Generator().manual_seed(cfg.seed * 100003 + epoch)
+            perm = torch.randperm(len(tr), generator=gen)
+            total, count = 0.0, 0
+            for i in range(0, len(perm), cfg.batch_size):
+                idx = perm[i : i + cfg.batch_size]
+                if len(idx) < 2 and cfg.batchnorm:
+                    continue
+                xb = x_tr[idx]
+                if cfg.augment:
+                    xb = augment_batch(xb, cfg.augment, gen, cfg.aug_prob)
+                loss = _loss(net(xb), s_tr[idx], t_tr[idx], scaler, cfg)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                sched.step()
+                total += float(loss.detach()) * len(idx)
+                count += len(idx)
+            val = _validate(net, x_va, t_va, scaler)
+            if not math.isfinite(val):
+                raise ModelError(f"training diverged at epoch {epoch + 1} (validation distance {val}); lower the learning rate")
+            if val < best_val:
+                best_val, best_epoch, bad_epochs = val, epoch + 1, 0
+                best_state = {k: v.detach().clone() for k, v in net.state_dict().items()}
+            else:
+                bad_epochs += 1
+            rec = {
+                "epoch": epoch + 1,
+                "train_loss": total / max(count, 1),
+                "val_px": val,
+                "lr": opt.param_groups[0]["lr"],
+                "seconds": time.perf_counter() - t_ep,
+            }
+            history.append(rec)
+            elapsed = prior_seconds + time.perf_counter() - t_start
+            atomic_torch_save(
+                {
+                    "config": cfg.to_dict(),
+                    "epoch": epoch + 1,
+                    "net": net.state_dict(),
+                    "optimizer": opt.state_dict(),
+                    "scheduler": sched.state_dict(),
+                    "history": history,
+                    "best_val": best_val,
+                    "best_epoch": best_epoch,
+                    "bad_epochs": bad_epochs,
+                    "best_state": best_state,
+                    "scaler": scaler.to_dict(),
+                    "torch_rng": torch.get_rng_state(),
+                    "data_fingerprint": data.fingerprint,
+                    "pretraining": pre_info,
+                    "seconds": elapsed,
+                },
+                ckpt_path,
+            )
+            with open(log_file, "a") as fh:
+                fh.write(json.dumps(rec) + "\n")
+            bar.set_postfix(f"loss {rec['train_loss']:.4f} val {val:.4f} px best {best_val:.4f}@{best_epoch}")
+            bar.update(1)
+            if log_every and ((epoch + 1) % log_every == 0 or epoch + 1 == cfg.epochs):
+                say(
+                    f"epoch {epoch + 1}/{cfg.epochs}: loss {rec['train_loss']:.5f}, val {val:.4f} px, "
+                    f"best {best_val:.4f} px @ {best_epoch}, lr {rec['lr']:.2e}, {rec['seconds']:.1f} s/epoch"
+                )
+        else:
+            stopped_early = bad_epochs >= cfg.patience and len(history) < cfg.epochs
+    seconds = prior_seconds + time.perf_counter() - t_start
+    net.load_state_dict(best_state)
+    for p in net.parameters():
+        p.requires_grad_(False)
+    epoch_times = [h["seconds"] for h in history]
+    info = {
+        "training": {
+            "config": cfg.to_dict(),
+            "epochs_run": len(history),
+            "best_epoch": best_epoch,
+            "stopped_early": bool(stopped_early),
+            "seconds": round(seconds, 1),
+            "median_epoch_seconds": round(float(np.median(epoch_times)), 3) if epoch_times else None,
+            "torch_threads": torch.get_num_threads(),
+        },
+        "data": {
+            "sources": data.description,
+            "n_train": int(len(tr)),
+            "n_val": int(len(va)),
+            "split": "70/15/15, seed %d (test part unused)" % cfg.split_seed,
+            "augment": list(cfg.augment),
+        },
+        "pretraining": pre_info,
+        "metrics": {"val_mean_point_distance_px": round(best_val, 5)},
+        "n_parameters": count_parameters(net),
+    }
+    model = HandwritingModel(net, cfg.arch, cfg.arch_kwargs(), scaler, dcfg, info)
+    return TrainResult(model, history, best_epoch, best_val, seconds, stopped_early)
+
+
+# --------------------------------------------------------------------------------------------
+# Command line
+# --------------------------------------------------------------------------------------------
+
+
+def _pos_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0 or v >= 2**32:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2^32), got {text!r}")
+    return v
+
+
+def _pos_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _nonneg_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    v = _nonneg_float(text)
+    if v >= 1:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1), got {text!r}")
+    return v
+
+
+def _augment_list(text: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if text.strip().lower() == "none":
+        return []
+    bad = [n for n in names if n not in AUGMENTATIONS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown augmentation {', '.join(bad) or text!r} (choose from {', '.join(AUGMENTATIONS)}, or none)")
+    return names
+
+
+def _hidden_list(text: str) -> list[int]:
+    try:
+        v = [int(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated layer sizes, got {text!r}") from None
+    if not v or any(h <= 0 for h in v):
+        raise argparse.ArgumentTypeError(f"expected positive layer sizes, got {text!r}")
+    return v
+
+
+def _gen_spec(text: str) -> GenSpec:
+    try:
+        return GenSpec.parse(text)
+    except DatasetError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def train_parser(parser_cls: type) -> argparse.ArgumentParser:
+    p = parser_cls(
+        prog="handwrite train",
+        description="Train IMEDNet or CIMEDNet to map digit images to DMPs; writes one self-describing model file.",
+    )
+    p.add_argument("--out", type=Path, required=True, help="model file to write (.pt)")
+    p.add_argument("--run-dir", type=Path, default=None, help="checkpoints and logs (default runs/<out stem>)")
+    p.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
+    p.add_argument("--arch", choices=("imednet", "cimednet"), default="cimednet")
+    p.add_argument("--pooling", dest="pooling", action="store_true", default=True,
+                   help="CIMEDNet with max-pooling after each convolution (default; ~0.7 M parameters)")
+    p.add_argument("--no-pooling", dest="pooling", action="store_false",
+                   help="the authors' unpooled CIMEDNet (12.4 M parameters, ~10x slower)")
+    p.add_argument("--freeze-conv", action="store_true", help="keep the pre-trained convolutions fixed")
+    p.add_argument("--hidden", type=_hidden_list, default=None, help="hidden layer sizes, e.g. 600,200,20,35")
+    p.add_argument("--activation", choices=("tanh", "relu", "gelu", "silu", "elu"), default="tanh")
+    p.add_argument("--dropout", type=_fraction, default=0.0)
+    p.add_argument("--batchnorm", action="store_true")
+    p.add_argument("--mnist", type=Path, default=None, help="MNIST IDX folder for pre-training the convolutions")
+    p.add_argument("--pretrained-conv", type=Path, default=None, help="classifier file of an earlier run (runs/*/classifier.pt)")
+    p.add_argument("--no-pretrain", action="store_true", help="random convolutions, no pre-training")
+    p.add_argument("--pretrain-epochs", type=_pos_int, default=10)
+    p.add_argument("--pretrain-only", action="store_true",
+                   help="only pre-train the digit classifier (MNIST with --mnist, else synthetic) and write it to --out")
+    p.add_argument("--data", type=Path, nargs="+", default=[], help="dataset files (handwrite dataset) to train on")
+    p.add_argument("--gen", type=_gen_spec, action="append", default=[],
+                   help="generate an s-MNIST training set: 'per_digit=2000,seed=0[,width=..,width_jitter=..,sigma=..,"
+                   "salt_pepper=..,antialias=..]' (repeatable; default, without --data: per_digit=2000,seed=0)")
+    p.add_argument("--split-seed", type=_nonneg_int, default=0, help="seed of the 70/15/15 split")
+    p.add_argument("--epochs", type=_pos_int, default=300)
+    p.add_argument("--patience", type=_pos_int, default=60, help="early stop after this many epochs without improvement")
+    p.add_argument("--batch-size", type=_pos_int, default=128)
+    p.add_argument("--lr", type=_pos_float, default=1e-3)
+    p.add_argument("--weight-decay", type=_nonneg_float, default=1e-4)
+    p.add_argument("--warmup-epochs", type=_nonneg_float, default=3.0)
+    p.add_argument("--optimizer", choices=("adamw", "adam"), default="adamw")
+    p.add_argument("--schedule", choices=("cosine", "constant"), default="cosine")
+    p.add_argument("--loss", choices=LOSSES, default="trajectory",
+                   help="params: MSE on scaled parameters (the authors); trajectory: mean px distance of the roll-out; both")
+    p.add_argument("--traj-weight", type=_pos_float, default=1.0)
+    p.add_argument("--augment", type=_augment_list, default=[],
+                   help=f"on-the-fly augmentations, comma-separated: {', '.join(AUGMENTATIONS)}")
+    p.add_argument("--aug-prob", type=_fraction, default=0.5, help="probability of each augmentation per sample")
+    p.add_argument("--seed", type=_nonneg_int, default=0)
+    p.add_argument("--threads", type=_pos_int, default=None, help="torch threads (default min(2, CPUs))")
+    p.add_argument("--log-every", type=_pos_int, default=10, help="epochs between status lines")
+    p.add_argument("--debug", action="store_true")
+    return p
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    pretrain = "none" if args.no_pretrain else "auto"
+    return TrainConfig(
+        arch=args.arch,
+        pooling=args.pooling,
+        hidden=args.hidden,
+        activation=args.activation,
+        dropout=args.dropout,
+        batchnorm=args.batchnorm,
+        freeze_conv=args.freeze_conv,
+        pretrain=pretrain,
+        mnist_dir=str(args.mnist) if args.mnist else None,
+        pretrained_conv=str(args.pretrained_conv) if args.pretrained_conv else None,
+        pretrain_epochs=args.pretrain_epochs,
+        data=[str(d) for d in args.data],
+        gen=list(args.gen),
+        split_seed=args.split_seed,
+        epochs=args.epochs,
+        patience=args.patience,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        weight_decay=args.weight_decay,
+        warmup_epochs=args.warmup_epochs,
+        optimizer=args.optimizer,
+        schedule=args.schedule,
+        loss=args.loss,
+        traj_weight=args.traj_weight,
+        augment=list(args.augment),
+        aug_prob=args.aug_prob,
+        seed=args.seed,
+        threads=args.threads or max(1, min(2, os.cpu_count() or 1)),
+    )
+
+
+def cli_train(argv: Sequence[str], parser_cls: type) -> int:
+    """``handwrite train``: returns the exit status (errors raise typed exceptions)."""
+    from handwriting.datasets import load_dataset
+    from handwriting.errors import OutputError
+
+    args = train_parser(parser_cls).parse_args(list(argv))
+    out: Path = args.out
+    if out.is_dir():
+        raise OutputError(f"model path {str(out)!r} is a folder, expected a file")
+    parent = out.parent if str(out.parent) else Path(".")
+    if parent.exists() and not os.access(parent, os.W_OK):
+        raise OutputError(f"cannot write {str(out)!r}: folder {str(parent)!r} is not writable")
+    for d in args.data:  # fail fast, before any pre-training
+        load_dataset(d)
+    if args.mnist is not None and not args.mnist.is_dir():
+        raise DatasetError(f"MNIST folder {str(args.mnist)!r} does not exist")
+    if args.pretrained_conv is not None and not args.pretrained_conv.is_file():
+        raise ModelError(f"pre-trained classifier file {str(args.pretrained_conv)!r} does not exist")
+    cfg = config_from_args(args)
+    run_dir = args.run_dir or Path("runs") / out.stem
+    if args.pretrain_only:
+        torch.set_num_threads(cfg.threads)
+        data = None if cfg.mnist_dir else load_training_data(cfg, progress=True)
+        d = _pretrain_conv(dataclasses.replace(cfg, pretrained_conv=None), data, run_dir, lambda s: print(s, file=sys.stderr, flush=True))
+        atomic_torch_save(d, out)
+        print(f"wrote {out} (digit classifier, {d['source']}, held-out accuracy {d['test_accuracy']:.4f})")
+        return 0
+    res = train(cfg, run_dir=run_dir, resume=args.resume, progress=True, log_every=args.log_every)
+    save_model(res.model, out)
+    print(
+        f"wrote {out} ({res.model.arch}, {res.model.n_parameters} parameters): best validation "
+        f"{res.best_val_px:.4f} px mean point distance at epoch {res.best_epoch}, {len(res.history)} epochs, "
+        f"{res.seconds:.0f} s{' (stopped early)' if res.stopped_early else ''}"
+    )
+    return 0

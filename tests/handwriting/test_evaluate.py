@@ -1,0 +1,226 @@
+"""The paper's DTW measure, test-set evaluation, real handwriting and `handwrite evaluate`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from handwriting import evaluate as ev
+from handwriting.cli import main
+from handwriting.errors import DatasetError
+
+SHARED = Path(__file__).resolve().parents[3] / "shared"
+
+torch.set_num_threads(1)
+
+
+# ------------------------------------------------------------------------------------ DTW
+
+
+@pytest.mark.parametrize("n,m", [(1, 1), (1, 7), (9, 1), (13, 13), (17, 29), (31, 8)])
+def test_batched_dtw_equals_reference_exactly(rng, n, m):
+    a = rng.normal(size=(6, n, 2)) * 5
+    b = rng.normal(size=(6, m, 2)) * 5
+    got = ev.dtw_cost(a, b, chunk=4)  # chunks of 4 and 2 pairs
+    want = np.array([ev.dtw_cost_reference(x, y) for x, y in zip(a, b)])
+    np.testing.assert_array_equal(got, want)
+
+
+def test_dtw_three_dimensional_points_and_single_pair(rng):
+    a, b = rng.normal(size=(12, 3)), rng.normal(size=(20, 3))
+    assert ev.dtw_cost(a, b) == ev.dtw_cost_reference(a, b)
+    assert isinstance(ev.dtw_cost(a, b), float)
+
+
+def test_dtw_known_values():
+    a = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    assert ev.dtw_cost(a, a) == 0.0
+    # A copy shifted by 0.5 px across: the diagonal is the best path, 3 cells of 0.5.
+    assert ev.dtw_cost(a, a + [0.0, 0.5]) == pytest.approx(1.5)
+    assert ev.paper_measure(a, a + [0.0, 0.5]) == pytest.approx(1.5 / 6)
+    # Repeating a point costs nothing extra when it coincides.
+    b = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    assert ev.dtw_cost(a, b) == 0.0
+
+
+def test_paper_measure_is_zero_on_identical_paths_and_symmetric(rng):
+    a = np.cumsum(rng.normal(size=(5, 301, 2)), axis=1)
+    b = a + rng.normal(scale=0.3, size=a.shape)
+    np.testing.assert_array_equal(ev.paper_measure(a, a), np.zeros(5))
+    np.testing.assert_allclose(ev.paper_measure(a, b), ev.paper_measure(b, a), rtol=1e-12)
+    assert np.all(ev.paper_measure(a, b) > 0)
+
+
+def test_dtw_rejects_mismatched_batches():
+    with pytest.raises(ValueError):
+        ev.dtw_cost(np.zeros((2, 5, 2)), np.zeros((3, 5, 2)))
+    with pytest.raises(ValueError):
+        ev.dtw_cost(np.zeros((2, 0, 2)), np.zeros((2, 5, 2)))
+
+
+def test_resample_arclength():
+    p = np.array([[0.0, 0.0], [0.0, 0.0], [3.0, 0.0], [3.0, 1.0]])  # a repeated point, length 4
+    r = ev.resample_arclength(p, 5)
+    np.testing.assert_allclose(r, [[0, 0], [1, 0], [2, 0], [3, 0], [3, 1]])
+    np.testing.assert_allclose(ev.resample_arclength(np.array([[2.0, 3.0]]), 4), [[2, 3]] * 4)
+    with pytest.raises(ValueError):
+        ev.resample_arclength(np.zeros((0, 2)))
+
+
+def test_resampled_equal_spacing_along_a_polyline():
+    p = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]])
+    r = ev.resample_arclength(p, 301)
+    d = np.linalg.norm(np.diff(r, axis=0), axis=1)
+    # Chords cut the one corner: equal spacing except the step that crosses it.
+    assert np.sum(~np.isclose(d, 20 / 300)) <= 1
+    np.testing.assert_allclose(r[[0, 150, -1]], [[0, 0], [10, 0], [10, 10]])
+
+
+def test_dtw_speed_budget_is_met_by_vectorisation(rng):
+    # Not a timing test: checks the batched path handles a realistic batch in one call.
+    a = rng.normal(size=(40, 301, 2))
+    got = ev.paper_measure(a, a[:, ::-1])
+    assert got.shape == (40,) and np.all(got > 0)
+
+
+# ------------------------------------------------------------------------------------ sets
+
+
+def test_set_result_and_json_shape(rng):
+    vals = rng.random(20)
+    labels = np.arange(20) % 10
+    r = ev.SetResult.from_values("mb", vals, labels)
+    assert r.n == 20 and r.mean == pytest.approx(vals.mean()) and r.std == pytest.approx(vals.std())
+    assert r.per_digit[3] == pytest.approx(vals[[3, 13]].mean())
+    d = ev.results_json({"mb": r})
+    assert set(d["mb"]) >= {"mean", "std", "n", "paper"}
+    assert d["mb"]["paper"]["CIMEDNet end-to-end"] == {"mean": 0.36, "std": 0.12}
+    assert ev.paper_best("s-mnist") == 0.19 and ev.paper_best("mb") == 0.35
+
+
+def test_shipped_model_accuracy_on_fixed_seed_set():
+    """The shipped model on 100 fresh s-MNIST digits and 100 AWGN-9.5 digits (seed 1000)."""
+    import handwriting
+
+    model = handwriting.load_model()
+    res = ev.evaluate_model(model, variants=["s-mnist", "awgn-9.5"], per_digit=10, seed=ev.DEFAULT_EVAL_SEED)
+    # Measured when shipped: see docs/results.md; thresholds leave a margin of about 30 %.
+    assert res["s-mnist"].n == 100
+    assert res["s-mnist"].mean < SHIPPED_SMNIST_MAX, res["s-mnist"].mean
+    assert res["awgn-9.5"].mean < SHIPPED_AWGN95_MAX, res["awgn-9.5"].mean
+
+
+SHIPPED_SMNIST_MAX = 0.19
+SHIPPED_AWGN95_MAX = 1.02
+
+
+# ------------------------------------------------------------------------------------ real
+
+
+def _traces_file(tmp_path, rng, n=6):
+    """A small traced-digit file: straight strokes drawn into 28 x 28 images."""
+    images = np.zeros((n, 28, 28), np.uint8)
+    points, offsets = [], [0]
+    for i in range(n):
+        x = 8 + i
+        images[i, 5:23, x] = 255
+        k = int(rng.integers(5, 30))
+        pts = np.stack([np.full(k, x + 0.5), np.linspace(5.5, 22.5, k)], axis=1)
+        points.append(pts)
+        offsets.append(offsets[-1] + k)
+    path = tmp_path / "traces.npz"
+    np.savez(
+        path,
+        images=images,
+        labels=np.arange(n, dtype=np.uint8) % 10,
+        offsets=np.array(offsets, np.int64),
+        points=np.concatenate(points).astype(np.float32),
+        mnist_index=np.arange(n, dtype=np.int32),
+    )
+    return path
+
+
+def test_load_traces_and_errors(tmp_path, rng):
+    tr = ev.load_traces(_traces_file(tmp_path, rng))
+    assert tr.images.shape == (6, 28, 28) and len(tr.paths) == 6 and tr.paths[0].shape[1] == 2
+    with pytest.raises(DatasetError, match="does not exist"):
+        ev.load_traces(tmp_path / "missing.npz")
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, images=np.zeros((2, 28, 28), np.uint8), labels=np.zeros(2))
+    with pytest.raises(DatasetError, match="lacks the field"):
+        ev.load_traces(bad)
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    with pytest.raises(DatasetError, match="cannot be read"):
+        ev.load_traces(tmp_path / "junk.npz")
+
+
+class _OracleModel:
+    """Predicts, for a padded 40 x 40 image, the vertical line through its ink (network px)."""
+
+    def predict_trajectories(self, x):
+        out = []
+        for img in x:
+            ys, xs = np.nonzero(img > 0.5)
+            cx = xs.mean() + 0.5
+            out.append(np.stack([np.full(301, cx), np.linspace(ys.min() + 0.5, ys.max() + 0.5, 301)], axis=1))
+        return np.stack(out)
+
+
+def test_evaluate_real_maps_padding_back_to_mnist_pixels(tmp_path, rng):
+    res = ev.evaluate_real(_OracleModel(), _traces_file(tmp_path, rng), mode="pad")
+    assert res.n == 6
+    assert res.mean < 1e-9  # the oracle's line, moved back by 6 px, is the trace itself
+
+
+@pytest.mark.skipif(not (SHARED / "eval" / "handtraced_eval1000.npz").exists(), reason="needs ../shared/eval")
+def test_real_file_vertical_line_baseline():
+    """The issue's scale: a vertical line through the ink's centre scores 2.1 px."""
+    tr = ev.load_traces(SHARED / "eval" / "handtraced_eval1000.npz")
+    a, b = [], []
+    for img, p in zip(tr.images, tr.paths):
+        ys, xs = np.nonzero(img > 127)
+        line = np.array([[xs.mean() + 0.5, ys.min() + 0.5], [xs.mean() + 0.5, ys.max() + 0.5]])
+        a.append(ev.resample_arclength(line))
+        b.append(ev.resample_arclength(p))
+    assert ev.paper_measure(np.stack(a), np.stack(b)).mean() == pytest.approx(2.10, abs=0.02)
+
+
+# ------------------------------------------------------------------------------------ CLI
+
+
+def test_cli_evaluate_json(capsys):
+    assert main(["evaluate", "--per-digit", "2", "--sets", "s-mnist,mb", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert list(d) == ["s-mnist", "mb"]
+    for v in d.values():
+        assert v["n"] == 20 and v["mean"] > 0 and v["std"] >= 0 and "paper" in v
+
+
+def test_cli_evaluate_real_and_figure(tmp_path, rng, capsys):
+    fig = tmp_path / "fig.png"
+    traces = _traces_file(tmp_path, rng)
+    rc = main(["evaluate", "--per-digit", "1", "--sets", "s-mnist", "--real", str(traces), "--figure", str(fig)])
+    out = capsys.readouterr().out
+    assert rc == 0 and "real handwriting" in out and "0.19 +- 0.08" in out
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig.png", "traces.npz"]
+
+
+@pytest.mark.parametrize(
+    "args,text",
+    [
+        (["--model", "/nonexistent/m.pt"], "does not exist"),
+        (["--real", "/nonexistent/t.npz"], "does not exist"),
+        (["--sets", "s-mnist,foo"], "unknown test set"),
+        (["--per-digit", "0"], "positive integer"),
+        (["--figure", "/nonexistent-dir/f.png"], "does not exist"),
+    ],
+)
+def test_cli_evaluate_errors(capsys, args, text):
+    assert main(["evaluate", *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("handwrite: error:") and text in err[0]

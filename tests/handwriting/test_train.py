@@ -1,0 +1,250 @@
+"""Training, resuming, augmentation, MNIST reading and pre-training, `handwrite train`."""
+
+from __future__ import annotations
+
+import gzip
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from handwriting import mnist
+from handwriting.cli import main
+from handwriting.errors import DatasetError, ModelError
+from handwriting.models import load_model
+from handwriting.train import AUGMENTATIONS, GenSpec, TrainConfig, augment_batch, train
+
+torch.set_num_threads(1)
+SHARED = Path(__file__).resolve().parents[3] / "shared"
+
+
+def _cfg(**kw) -> TrainConfig:
+    base = dict(
+        arch="cimednet",
+        gen=[GenSpec(per_digit=12, seed=3)],
+        pretrain="none",
+        epochs=4,
+        patience=50,
+        batch_size=16,
+        lr=2e-3,
+        warmup_epochs=0.5,
+        threads=1,
+    )
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+# ------------------------------------------------------------------------------------ training
+
+
+@pytest.mark.parametrize("arch,loss", [("cimednet", "trajectory"), ("imednet", "both"), ("cimednet", "params")])
+def test_short_training_reduces_the_error(tmp_path, arch, loss):
+    hidden = [64, 20, 35] if arch == "imednet" else None
+    res = train(_cfg(arch=arch, loss=loss, hidden=hidden, epochs=8, lr=3e-3), run_dir=tmp_path, progress=False, log=lambda s: None)
+    first, last = res.history[0], res.history[-1]
+    # A network that learns nothing stays at the error of its first epoch (~5-8 px here).
+    assert last["train_loss"] < 0.7 * first["train_loss"], (first, last)
+    assert res.best_val_px < 0.85 * first["val_px"]
+    assert res.best_val_px == min(h["val_px"] for h in res.history)
+    assert res.model.info["training"]["best_epoch"] == res.best_epoch
+    assert (tmp_path / "checkpoint.pt").is_file() and len((tmp_path / "log.jsonl").read_text().splitlines()) == 8
+
+
+def test_training_is_deterministic(tmp_path):
+    a = train(_cfg(epochs=2), run_dir=tmp_path / "a", progress=False, log=lambda s: None)
+    b = train(_cfg(epochs=2), run_dir=tmp_path / "b", progress=False, log=lambda s: None)
+    assert [h["val_px"] for h in a.history] == [h["val_px"] for h in b.history]
+
+
+def test_resume_continues_exactly(tmp_path):
+    cfg = _cfg(epochs=4, augment=["saltpepper", "awgn"], dropout=0.1)
+    full = train(cfg, run_dir=tmp_path / "full", progress=False, log=lambda s: None)
+    run = tmp_path / "killed"
+
+    def interrupt_after_epoch_2(msg: str) -> None:
+        if msg.startswith("epoch 2/"):
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(cfg, run_dir=run, progress=False, log=interrupt_after_epoch_2, log_every=1)
+    assert torch.load(run / "checkpoint.pt", weights_only=True)["epoch"] == 2
+    resumed = train(cfg, run_dir=run, resume=True, progress=False, log=lambda s: None)
+    assert [h["epoch"] for h in resumed.history] == [1, 2, 3, 4]
+    assert [h["val_px"] for h in resumed.history] == pytest.approx([h["val_px"] for h in full.history], rel=1e-5)
+    for k, v in full.model.net.state_dict().items():
+        torch.testing.assert_close(resumed.model.net.state_dict()[k], v, rtol=1e-5, atol=1e-6)
+
+
+def test_resume_errors(tmp_path):
+    with pytest.raises(ModelError, match="no checkpoint"):
+        train(_cfg(), run_dir=tmp_path / "none", resume=True, progress=False, log=lambda s: None)
+    train(_cfg(epochs=1), run_dir=tmp_path / "r", progress=False, log=lambda s: None)
+    with pytest.raises(ModelError, match="other settings.*arch"):
+        train(_cfg(arch="imednet", epochs=2), run_dir=tmp_path / "r", resume=True, progress=False, log=lambda s: None)
+
+
+def test_frozen_convolutions_stay_fixed(tmp_path):
+    from handwriting.models import CIMEDNet
+
+    torch.manual_seed(0)
+    ref = CIMEDNet()  # the same seed gives the same initial weights as in train()
+    res = train(_cfg(epochs=2, freeze_conv=True, seed=0), run_dir=tmp_path, progress=False, log=lambda s: None)
+    net = res.model.net
+    assert torch.equal(net.encoder.conv1.weight, ref.encoder.conv1.weight)
+    assert not torch.equal(net.mlp[0].weight, ref.mlp[0].weight)
+
+
+def test_pretraining_on_synthetic_digits_is_recorded(tmp_path):
+    res = train(_cfg(epochs=1, pretrain="auto", pretrain_epochs=1), run_dir=tmp_path, progress=False, log=lambda s: None)
+    pre = res.model.info["pretraining"]
+    assert pre["source"] == "synthetic" and 0.0 <= pre["test_accuracy"] <= 1.0
+    assert (tmp_path / "classifier.pt").is_file()
+    d = mnist.load_classifier_file(tmp_path / "classifier.pt")
+    torch.testing.assert_close(res.model.net.encoder.conv1.weight.shape, d["state_dict"]["conv1.weight"].shape)
+
+
+# ------------------------------------------------------------------------------------ augmentation
+
+
+def test_augmentations_are_seeded_and_leave_the_input(rng):
+    x = torch.zeros(8, 40, 40)
+    x[:, 10:30, 18:22] = 1.0
+    keep = x.clone()
+    a = augment_batch(x, AUGMENTATIONS, torch.Generator().manual_seed(5), 1.0)
+    b = augment_batch(x, AUGMENTATIONS, torch.Generator().manual_seed(5), 1.0)
+    assert torch.equal(a, b) and torch.equal(x, keep)
+    assert a.shape == x.shape and not torch.equal(a, x)
+    assert torch.equal(augment_batch(x, AUGMENTATIONS, torch.Generator().manual_seed(5), 0.0), x)
+
+
+def test_single_augmentations_do_what_they_say():
+    x = torch.zeros(64, 40, 40)
+    x[:, 10:30, 19:21] = 1.0
+    g = lambda: torch.Generator().manual_seed(1)  # noqa: E731
+    noisy = augment_batch(x, ["awgn"], g(), 1.0)
+    assert 0.1 < float((noisy - x).std()) < 0.35
+    low = augment_batch(x, ["contrast"], g(), 1.0)
+    assert float(low.amax(dim=(1, 2)).max()) <= 1.0 and float(low.amax(dim=(1, 2)).min()) < 0.6
+    thick = augment_batch(x, ["stroke"], g(), 1.0)
+    assert float((thick > 0.3).float().sum()) > float((x > 0.3).float().sum())
+    blur = augment_batch(x, ["blur"], g(), 1.0)
+    assert torch.allclose(blur.sum(dim=(1, 2)), x.sum(dim=(1, 2)), rtol=0.05)  # kernels keep the ink
+    sp = augment_batch(x, ["saltpepper"], g(), 1.0)
+    assert torch.equal(sp[:, :10], x[:, :10])  # background untouched
+    assert float((sp[:, 10:30, 19:21] == 0).float().mean()) > 0.0
+
+
+def test_gen_spec_parse():
+    g = GenSpec.parse("per_digit=5, seed=7, width=1.5, width_jitter=0.4, antialias=true")
+    assert g.per_digit == 5 and g.seed == 7 and g.style == {"width": 1.5, "width_jitter": 0.4, "antialias": True}
+    for bad in ("per_digit=x", "colour=red", "width=0.5,width_jitter=0.9", "oops"):
+        with pytest.raises(DatasetError):
+            GenSpec.parse(bad)
+
+
+def test_config_validation():
+    with pytest.raises(ModelError, match="choose from"):
+        TrainConfig(augment=["rotate"])
+    with pytest.raises(ModelError, match="unknown loss"):
+        TrainConfig(loss="huber")
+    cfg = _cfg(augment=["awgn"])
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+
+
+# ------------------------------------------------------------------------------------ MNIST
+
+
+def _write_idx(path: Path, arr: np.ndarray, code: int = 0x08, gz: bool = True) -> None:
+    head = bytes([0, 0, code, arr.ndim]) + b"".join(int(s).to_bytes(4, "big") for s in arr.shape)
+    data = head + arr.astype(">u1" if code == 0x08 else ">i4").tobytes()
+    if gz:
+        path.write_bytes(gzip.compress(data))
+    else:
+        path.write_bytes(data)
+
+
+def test_read_idx_plain_and_gzip(tmp_path, rng):
+    a = rng.integers(0, 256, (7, 28, 28)).astype(np.uint8)
+    _write_idx(tmp_path / "a.gz", a)
+    _write_idx(tmp_path / "b", a, gz=False)
+    np.testing.assert_array_equal(mnist.read_idx(tmp_path / "a.gz"), a)
+    np.testing.assert_array_equal(mnist.read_idx(tmp_path / "b"), a)
+    i32 = rng.integers(-5, 5, (4,)).astype(np.int32)
+    _write_idx(tmp_path / "c", i32, code=0x0C, gz=False)
+    np.testing.assert_array_equal(mnist.read_idx(tmp_path / "c"), i32)
+
+
+def test_read_idx_errors(tmp_path):
+    (tmp_path / "bad").write_bytes(b"\x01\x02\x08\x01")
+    with pytest.raises(DatasetError, match="magic"):
+        mnist.read_idx(tmp_path / "bad")
+    (tmp_path / "short").write_bytes(bytes([0, 0, 8, 1]) + (10).to_bytes(4, "big") + b"\x00" * 3)
+    with pytest.raises(DatasetError, match="header says 10"):
+        mnist.read_idx(tmp_path / "short")
+    with pytest.raises(DatasetError, match="does not exist"):
+        mnist.read_idx(tmp_path / "none")
+
+
+def test_load_mnist_excludes_evaluation_indices(tmp_path, rng):
+    n = 41000
+    imgs = np.zeros((n, 28, 28), np.uint8)
+    imgs[:, 0, 0] = np.arange(n) % 251
+    _write_idx(tmp_path / "train-images-idx3-ubyte.gz", imgs)
+    _write_idx(tmp_path / "train-labels-idx1-ubyte.gz", (np.arange(n) % 10).astype(np.uint8))
+    x, y, idx = mnist.load_mnist(tmp_path, "train")
+    assert not np.any(mnist.excluded_train_mask(n)[idx])
+    assert len(idx) == n - 1000 - 1002 - 300 - 10165
+    np.testing.assert_array_equal(x[:, 0, 0], idx % 251)
+    with pytest.raises(DatasetError, match="no t10k-images"):
+        mnist.load_mnist(tmp_path, "test")
+
+
+@pytest.mark.skipif(not (SHARED / "eval" / "handtraced_eval1000.npz").exists(), reason="needs ../shared/eval")
+def test_exclusion_covers_the_evaluation_file():
+    idx = np.load(SHARED / "eval" / "handtraced_eval1000.npz")["mnist_index"]
+    assert mnist.excluded_train_mask(60000)[idx].all()
+
+
+def test_pad_to_40():
+    x = np.full((2, 28, 28), 255, np.uint8)
+    p = mnist.pad_to_40(x)
+    assert p.shape == (2, 40, 40) and p.dtype == np.float32
+    assert p[:, 6:34, 6:34].min() == 1.0 and p.sum() == 2 * 28 * 28
+
+
+# ------------------------------------------------------------------------------------ CLI
+
+
+def test_cli_train_writes_a_loadable_model(tmp_path, capsys):
+    out = tmp_path / "m.pt"
+    rc = main(["train", "--out", str(out), "--run-dir", str(tmp_path / "run"), "--gen", "per_digit=6,seed=1",
+               "--epochs", "2", "--no-pretrain", "--batch-size", "16", "--threads", "1"])
+    assert rc == 0, capsys.readouterr().err
+    m = load_model(out)
+    assert m.info["data"]["sources"][0]["generated"] == "s-mnist" and m.info["training"]["epochs_run"] == 2
+    assert "wrote" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "make,args,text",
+    [
+        (None, ["--data", "{tmp}/missing.npz"], "does not exist"),
+        ("junk", ["--data", "{tmp}/junk.npz"], "not a readable .npz"),
+        (None, ["--lr", "-1"], "positive number"),
+        (None, ["--augment", "rotate"], "unknown augmentation"),
+        (None, ["--resume", "--run-dir", "{tmp}/norun"], "no checkpoint"),
+        (None, ["--mnist", "{tmp}/nomnist"], "does not exist"),
+        (None, ["--gen", "per_digit=2,colour=red"], "unknown key"),
+    ],
+)
+def test_cli_train_errors(tmp_path, capsys, make, args, text):
+    if make == "junk":
+        (tmp_path / "junk.npz").write_bytes(b"garbage")
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    rc = main(["train", "--out", str(tmp_path / "m.pt"), "--epochs", "1", "--no-pretrain", "--gen", "per_digit=2,seed=0", *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert err[-1].startswith("handwrite: error:") and text in err[-1]
+    assert sum(line.startswith("handwrite: error:") for line in err) == 1
+    assert not (tmp_path / "m.pt").exists()
