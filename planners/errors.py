@@ -42,3 +42,15 @@ class LimitsError(PlanningError):
     """The retimed trajectory cannot meet the joint limits."""
 
     exit_code = 3
+
+
+class OutsideAreaError(PlanningError, ValueError):
+    """The writing does not fit the robot's writing area (e.g. a digit height that is too large)."""
+
+    exit_code = 2
+
+
+class TrajectoryFileError(PlanningError, ValueError):
+    """A ``joints.csv`` / ``path.csv`` file that is missing or malformed."""
+
+    exit_code = 2

@@ -1,0 +1,412 @@
+"""Placing pixel strokes on the paper: pen-down strokes, pen-up hops, approach and lift.
+
+Pixel convention (CONTRACT.md): x = column (right), y = row (down). On the paper, image +x
+goes along the writing area's ``right`` vector and image +y (down) along ``-up``, so the text
+reads correctly for a person standing at the robot base looking at the paper.
+
+The plan is a polyline of waypoints in the world frame:
+
+* an optional start (the pen tip at the robot's home pose), a straight move to a point
+  ``approach_m`` above the first stroke's start and a straight descent onto the paper;
+* each stroke on the paper (``pen_down``), resampled by arc length every ``spacing_m``;
+* between strokes a smooth pen-up hop (a cubic Bezier that leaves and meets the paper
+  vertically and peaks ``lift_m`` above it);
+* a straight lift of ``lift_m`` after the last stroke.
+
+``breaks`` are the waypoints where retiming splits the path and brings the pen to rest: the
+ends, every pen-down and pen-up event, the top of the approach, and sharp corners of the
+strokes (turning more than ``corner_angle_deg`` at one waypoint).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from planners.errors import InvalidPathError, OutsideAreaError
+from robots.registry import WritingArea
+
+__all__ = ["PenPlan", "PlacementSettings", "validate_strokes", "strokes_to_paper", "place_strokes",
+           "place_on_paper", "digit_scale"]
+
+
+@dataclass(frozen=True, eq=False)
+class PenPlan:
+    """Waypoints of the pen tip in the world frame.
+
+    Attributes
+    ----------
+    points : np.ndarray
+        (K, 3) waypoint positions (m).
+    pen_down : np.ndarray
+        (K,) bool, True where the waypoint is on the paper as part of a stroke.
+    stroke_id : np.ndarray
+        (K,) int, the stroke a pen-down waypoint belongs to, -1 for pen-up waypoints.
+    breaks : np.ndarray
+        (B,) int, sorted unique waypoint indices where the path is split for retiming
+        (includes 0 and K - 1).
+    normal : np.ndarray
+        (3,) unit normal of the paper (the pen axis points along ``-normal``).
+    m_per_px : float
+        Scale used to place the strokes (m per pixel).
+    n_strokes : int
+        Number of strokes.
+    """
+
+    points: np.ndarray
+    pen_down: np.ndarray
+    stroke_id: np.ndarray
+    breaks: np.ndarray
+    normal: np.ndarray
+    m_per_px: float
+    n_strokes: int
+
+    def __post_init__(self) -> None:
+        k = len(self.points)
+        if self.points.ndim != 2 or self.points.shape[1] != 3 or k < 1:
+            raise InvalidPathError(f"pen plan points must have shape (K, 3), got {self.points.shape}")
+        if not np.all(np.isfinite(self.points)):
+            raise InvalidPathError("pen plan points must be finite")
+        if self.pen_down.shape != (k,) or self.stroke_id.shape != (k,):
+            raise InvalidPathError("pen_down and stroke_id must have one entry per waypoint")
+        b = self.breaks
+        if b.ndim != 1 or len(b) < 1 or b[0] != 0 or b[-1] != k - 1 or np.any(np.diff(b) <= 0):
+            raise InvalidPathError("breaks must be sorted unique indices from 0 to K - 1")
+
+    @property
+    def n_waypoints(self) -> int:
+        return len(self.points)
+
+    def pieces(self) -> list[tuple[int, int]]:
+        """Index ranges ``(start, end)`` (inclusive) between consecutive breaks."""
+        b = self.breaks
+        return [(int(b[i]), int(b[i + 1])) for i in range(len(b) - 1)]
+
+    def piece_pen_down(self) -> list[bool]:
+        """For each piece, whether the pen is on the paper along it."""
+        return [bool(np.all(self.pen_down[a : b + 1])) for a, b in self.pieces()]
+
+    def stroke_points(self, i: int) -> np.ndarray:
+        """(M, 3) pen-down waypoints of stroke ``i``."""
+        return self.points[self.stroke_id == i]
+
+    @classmethod
+    def from_points(cls, points: np.ndarray, *, pen_down: np.ndarray | None = None,
+                    breaks: Sequence[int] | None = None, normal=(0.0, 0.0, 1.0)) -> "PenPlan":
+        """A plan from raw waypoints (tests, custom paths). Breaks default to the pen events."""
+        points = np.asarray(points, float)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 1:
+            raise InvalidPathError(f"pen plan points must have shape (K, 3), got {points.shape}")
+        k = len(points)
+        down = np.zeros(k, bool) if pen_down is None else np.asarray(pen_down, bool)
+        sid = np.full(k, -1, int)
+        starts = np.flatnonzero(down & ~np.r_[False, down[:-1]])
+        for i, s in enumerate(starts):
+            e = s
+            while e + 1 < k and down[e + 1]:
+                e += 1
+            sid[s : e + 1] = i
+        b = set([0, k - 1]) | set(int(x) for x in (breaks or []))
+        for s in starts:
+            b.add(int(s))
+            e = s
+            while e + 1 < k and down[e + 1]:
+                e += 1
+            b.add(int(e))
+        n = np.asarray(normal, float)
+        return cls(points, down, sid, np.array(sorted(b), int), n / np.linalg.norm(n), float("nan"), len(starts))
+
+
+@dataclass(frozen=True)
+class PlacementSettings:
+    """How strokes become waypoints.
+
+    Attributes
+    ----------
+    spacing_m : float
+        Waypoint spacing along pen-down strokes (m).
+    up_spacing_m : float
+        Waypoint spacing along pen-up moves (m).
+    corner_angle_deg : float
+        A stroke waypoint where the path turns more than this is a corner (a break).
+    margin_m : float
+        Strokes must stay this far inside the writing area's edges (m).
+    """
+
+    spacing_m: float = 0.5e-3
+    up_spacing_m: float = 2.0e-3
+    corner_angle_deg: float = 35.0
+    margin_m: float = 0.0
+
+
+def validate_strokes(strokes_px: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """Check a list of pixel strokes and return them as float arrays (M_i, 2).
+
+    Raises
+    ------
+    InvalidPathError
+        Not a non-empty list of finite (M, 2) arrays with M >= 1.
+    """
+    if isinstance(strokes_px, np.ndarray):
+        strokes_px = [strokes_px] if strokes_px.ndim == 2 else list(strokes_px)
+    try:
+        strokes = [np.asarray(s, dtype=float) for s in strokes_px]
+    except (TypeError, ValueError) as exc:
+        raise InvalidPathError(f"strokes must be arrays of pixel coordinates: {exc}") from None
+    if not strokes:
+        raise InvalidPathError("no strokes to write (an empty list)")
+    for i, s in enumerate(strokes):
+        if s.ndim != 2 or s.shape[1] != 2 or len(s) < 1:
+            raise InvalidPathError(f"stroke {i} must have shape (M, 2) with M >= 1, got {s.shape}")
+        if not np.all(np.isfinite(s)):
+            raise InvalidPathError(f"stroke {i} holds non-finite coordinates")
+    return strokes
+
+
+def digit_scale(strokes_px: Sequence[np.ndarray], height_m: float, image_size_px: float = 40.0) -> float:
+    """Scale (m per pixel) that makes the strokes' ink ``height_m`` tall.
+
+    The height of the strokes' bounding box maps to ``height_m``; marks flatter than half the
+    image (a dash, a dot) are scaled as if they were half the image tall.
+    """
+    if not (math.isfinite(height_m) and height_m > 0):
+        raise InvalidPathError(f"digit height must be a positive number of m, got {height_m!r}")
+    if not (math.isfinite(image_size_px) and image_size_px > 0):
+        raise InvalidPathError(f"image size must be positive, got {image_size_px!r}")
+    pts = np.concatenate(validate_strokes(strokes_px))
+    h = float(pts[:, 1].max() - pts[:, 1].min())
+    return height_m / max(h, 0.5 * image_size_px)
+
+
+def strokes_to_paper(strokes_px: Sequence[np.ndarray], *, m_per_px: float,
+                     centre_px: tuple[float, float] | None = None) -> list[np.ndarray]:
+    """Pixel strokes to in-plane paper coordinates (u right, v up) in m, centred.
+
+    ``centre_px`` (x, y) maps to (0, 0); default: the centre of the strokes' bounding box.
+    Returns a list of (M_i, 2) arrays.
+    """
+    strokes = validate_strokes(strokes_px)
+    if not (math.isfinite(m_per_px) and m_per_px > 0):
+        raise InvalidPathError(f"scale must be a positive number of m per pixel, got {m_per_px!r}")
+    if centre_px is None:
+        pts = np.concatenate(strokes)
+        centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    else:
+        centre = np.asarray(centre_px, float)
+    return [np.column_stack([(s[:, 0] - centre[0]) * m_per_px, (centre[1] - s[:, 1]) * m_per_px]) for s in strokes]
+
+
+def _dedupe(p: np.ndarray, tol: float) -> np.ndarray:
+    keep = np.r_[True, np.linalg.norm(np.diff(p, axis=0), axis=1) > tol]
+    return p[keep]
+
+
+def _resample_stroke(uv: np.ndarray, spacing: float) -> np.ndarray:
+    """Smooth (PCHIP over chord length) resampling of a 2-D stroke every ~``spacing`` m."""
+    uv = _dedupe(uv, 1e-9)
+    if len(uv) == 1:
+        return uv
+    chord = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(uv, axis=0), axis=1))]
+    if len(uv) == 2:
+        n = max(2, int(math.ceil(chord[-1] / spacing)) + 1)
+        w = np.linspace(0.0, 1.0, n)[:, None]
+        return (1 - w) * uv[0] + w * uv[1]
+    f = PchipInterpolator(chord, uv, axis=0)
+    # Arc length of the smooth curve, then uniform samples along it.
+    dense_n = max(4 * len(uv), int(math.ceil(chord[-1] / (0.25 * spacing))) + 1)
+    u = np.linspace(0.0, chord[-1], dense_n)
+    c = f(u)
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))]
+    n = max(2, int(math.ceil(arc[-1] / spacing)) + 1)
+    return f(np.interp(np.linspace(0.0, arc[-1], n), arc, u))
+
+
+def _corners(p: np.ndarray, angle: float) -> list[int]:
+    """Interior indices of ``p`` (M, d) where the polyline turns more than ``angle`` rad.
+
+    Every such node is a corner, so a sharp turn spread over neighbouring nodes becomes short
+    straight pieces between consecutive corners.
+    """
+    if len(p) < 3:
+        return []
+    d = np.diff(p, axis=0)
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-15)
+    turn = np.arccos(np.clip(np.sum(d[:-1] * d[1:], axis=1), -1.0, 1.0))  # at nodes 1..M-2
+    return [int(j) + 1 for j in np.flatnonzero(turn > angle)]
+
+
+def _line(a: np.ndarray, b: np.ndarray, spacing: float) -> np.ndarray:
+    """Points from ``a`` to ``b`` inclusive, every ~``spacing``."""
+    n = max(2, int(math.ceil(np.linalg.norm(b - a) / spacing)) + 1)
+    w = np.linspace(0.0, 1.0, n)[:, None]
+    return (1 - w) * a + w * b
+
+
+def _hop(a: np.ndarray, b: np.ndarray, normal: np.ndarray, lift: float, spacing: float) -> np.ndarray:
+    """A pen-up hop from ``a`` to ``b`` (both on the paper) peaking ``lift`` above it."""
+    h = lift / 0.75
+    ctrl = np.array([a, a + h * normal, b + h * normal, b])
+    s = np.linspace(0.0, 1.0, 400)[:, None]
+    curve = ((1 - s) ** 3 * ctrl[0] + 3 * (1 - s) ** 2 * s * ctrl[1] + 3 * (1 - s) * s**2 * ctrl[2]
+             + s**3 * ctrl[3])
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))]
+    n = max(3, int(math.ceil(arc[-1] / spacing)) + 1)
+    idx_s = np.interp(np.linspace(0.0, arc[-1], n), arc, s[:, 0])[:, None]
+    return ((1 - idx_s) ** 3 * ctrl[0] + 3 * (1 - idx_s) ** 2 * idx_s * ctrl[1]
+            + 3 * (1 - idx_s) * idx_s**2 * ctrl[2] + idx_s**3 * ctrl[3])
+
+
+def place_strokes(
+    strokes_px: Sequence[np.ndarray],
+    *,
+    area: WritingArea,
+    m_per_px: float,
+    centre_px: tuple[float, float] | None = None,
+    start: np.ndarray | None = None,
+    lift_m: float = 0.012,
+    approach_m: float | None = None,
+    settings: PlacementSettings = PlacementSettings(),
+) -> PenPlan:
+    """Place strokes given in one pixel frame on the paper and plan the pen moves.
+
+    Parameters
+    ----------
+    strokes_px : sequence of np.ndarray
+        Pen-down strokes, each (M_i, 2) in pixels (x right, y down), drawn in order.
+    area : WritingArea
+        The paper.
+    m_per_px : float
+        Scale (m per pixel).
+    centre_px : (float, float), optional
+        Pixel point placed at the centre of the area (default: the strokes' bounding-box centre).
+    start : np.ndarray, optional
+        (3,) world position where the pen tip starts (e.g. the tip at the home pose); without
+        it the plan starts above the first stroke.
+    lift_m : float
+        Height of pen-up moves above the paper (m).
+    approach_m : float, optional
+        Height above the first stroke's start from which the pen descends (default ``lift_m``).
+    settings : PlacementSettings
+
+    Returns
+    -------
+    PenPlan
+
+    Raises
+    ------
+    InvalidPathError
+        Malformed strokes or settings.
+    OutsideAreaError
+        The strokes do not fit inside the writing area at this scale.
+    """
+    if not (math.isfinite(lift_m) and lift_m > 0):
+        raise InvalidPathError(f"lift height must be positive, got {lift_m!r}")
+    approach_m = lift_m if approach_m is None else approach_m
+    if not (math.isfinite(approach_m) and approach_m > 0):
+        raise InvalidPathError(f"approach height must be positive, got {approach_m!r}")
+    uv_strokes = strokes_to_paper(strokes_px, m_per_px=m_per_px, centre_px=centre_px)
+    right, up, normal = np.asarray(area.right, float), np.asarray(area.up, float), area.normal
+    origin = np.asarray(area.centre, float)
+
+    all_uv = np.concatenate(uv_strokes)
+    w, h = area.size_m
+    extent = all_uv.max(axis=0) - all_uv.min(axis=0)
+    inside = (np.abs(all_uv[:, 0]) <= 0.5 * w - settings.margin_m) & (np.abs(all_uv[:, 1]) <= 0.5 * h - settings.margin_m)
+    if not np.all(inside):
+        raise OutsideAreaError(
+            f"the writing ({extent[0] * 1000:.0f} x {extent[1] * 1000:.0f} mm at {m_per_px * 1000:.3f} mm/px) "
+            f"does not fit the writing area ({w * 1000:.0f} x {h * 1000:.0f} mm); write it smaller"
+        )
+
+    def to_world(uv: np.ndarray) -> np.ndarray:
+        return origin + uv[:, :1] * right + uv[:, 1:2] * up
+
+    pts: list[np.ndarray] = []
+    down: list[np.ndarray] = []
+    sid: list[np.ndarray] = []
+    breaks: set[int] = set()
+    count = 0
+
+    def add(p: np.ndarray, is_down: bool, stroke: int, skip_first: bool = False) -> None:
+        nonlocal count
+        if skip_first:
+            p = p[1:]
+        pts.append(p)
+        down.append(np.full(len(p), is_down))
+        sid.append(np.full(len(p), stroke if is_down else -1))
+        count += len(p)
+
+    angle = math.radians(settings.corner_angle_deg)
+    strokes_w = []
+    corner_sets = []
+    for uv in uv_strokes:
+        r = _resample_stroke(uv, settings.spacing_m)
+        corner_sets.append(_corners(r, angle))
+        strokes_w.append(to_world(r))
+
+    first = strokes_w[0][0]
+    above = first + approach_m * normal
+    if start is not None:
+        start = np.asarray(start, float).reshape(3)
+        if not np.all(np.isfinite(start)):
+            raise InvalidPathError("start position must be finite")
+        if np.linalg.norm(start - above) > 1e-9:
+            add(_line(start, above, settings.up_spacing_m)[:-1], False, -1)
+    breaks.add(count)  # top of the approach
+    add(_line(above, first, settings.up_spacing_m)[:-1], False, -1)
+    for i, stroke in enumerate(strokes_w):
+        breaks.add(count)  # pen down
+        for c in corner_sets[i]:
+            breaks.add(count + c)
+        add(stroke, True, i)
+        breaks.add(count - 1)  # pen up
+        end = stroke[-1]
+        if i + 1 < len(strokes_w):
+            nxt = strokes_w[i + 1][0]
+            if np.linalg.norm(nxt - end) < 1e-6:  # lift and come down on the same spot
+                top = end + lift_m * normal
+                add(_line(end, top, settings.up_spacing_m)[1:], False, -1)
+                breaks.add(count - 1)
+                add(_line(top, nxt, settings.up_spacing_m)[1:-1], False, -1)
+            else:
+                add(_hop(end, nxt, normal, lift_m, settings.up_spacing_m)[1:-1], False, -1)
+        else:
+            add(_line(end, end + lift_m * normal, settings.up_spacing_m)[1:], False, -1)
+    points = np.concatenate(pts)
+    breaks.add(0)
+    breaks.add(len(points) - 1)
+    return PenPlan(
+        points=points,
+        pen_down=np.concatenate(down).astype(bool),
+        stroke_id=np.concatenate(sid).astype(int),
+        breaks=np.array(sorted(breaks), int),
+        normal=normal,
+        m_per_px=float(m_per_px),
+        n_strokes=len(strokes_w),
+    )
+
+
+def place_on_paper(
+    strokes_px: Sequence[np.ndarray],
+    *,
+    area: WritingArea,
+    height_m: float,
+    image_size_px: float = 40.0,
+    start: np.ndarray | None = None,
+    lift_m: float = 0.012,
+    approach_m: float | None = None,
+    settings: PlacementSettings = PlacementSettings(),
+) -> PenPlan:
+    """Place one digit (strokes in one image frame) centred in the writing area.
+
+    The scale makes the ink ``height_m`` tall (see :func:`digit_scale`); the strokes'
+    bounding-box centre goes to the centre of the area. Other parameters as in
+    :func:`place_strokes`.
+    """
+    m_per_px = digit_scale(strokes_px, height_m, image_size_px)
+    return place_strokes(strokes_px, area=area, m_per_px=m_per_px, start=start, lift_m=lift_m,
+                         approach_m=approach_m, settings=settings)

@@ -1,0 +1,365 @@
+"""Time-optimal retiming of joint paths with TOPP-RA under velocity and acceleration limits.
+
+The joint path is split at its breaks (pen events, corners, the top of the approach) and
+every piece is retimed from rest to rest:
+
+* path coordinate ``s`` = arc length of the planned pen-tip polyline (m) (where the tip does
+  not move, the joint-space arc length);
+* an optional pen-tip speed limit ``v``: a bound ``ds/dt <= v / |J(q(s)) q'(s)|`` at every
+  grid point (an extra TOPP-RA constraint; ``J`` is Drake's tip Jacobian, supplied by the
+  caller as ``tip_gain``), also checked densely;
+* ``q(s)``: a not-a-knot cubic spline through the piece's waypoints;
+* TOPP-RA (``toppra``, seidel solver) on a grid of ``grid_per_interval`` intervals per waypoint
+  interval, joint velocity and acceleration constraints (interpolation discretisation), and
+  the constant-acceleration time law (``ParametrizeConstAccel``);
+* a piece with two waypoints, or shorter than ``short_piece_m``, is a straight joint-space move
+  with the exact time-optimal trapezoidal (or triangular) profile; a piece that does not move
+  is dropped.
+
+TOPP-RA enforces the limits at grid points only. Every piece is therefore checked at
+``check_rate_hz``; grid intervals where a ratio exceeds ``target_ratio`` are subdivided and the
+piece is retimed again (at most ``max_refine`` times); should the limits still be passed, the
+piece is retimed with all its limits scaled down by the largest ratio.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import toppra
+import toppra.algorithm
+import toppra.constraint
+from scipy.interpolate import CubicSpline
+
+from planners.errors import InvalidPathError, LimitsError
+from planners.ik import JointPath
+from planners.trajectory import JointTrajectory, TimedPiece
+from robots.registry import RobotSpec
+
+__all__ = ["RetimeSettings", "retime", "retime_piece"]
+
+logging.getLogger("toppra").setLevel(logging.ERROR)
+
+
+@dataclass(frozen=True)
+class RetimeSettings:
+    """Settings of :func:`retime`.
+
+    Attributes
+    ----------
+    grid_per_interval : int
+        TOPP-RA grid intervals per waypoint interval.
+    min_grid_intervals : int
+        At least this many grid intervals per TOPP-RA piece.
+    short_piece_m : float
+        Pieces whose tip path is shorter than this (m) become straight joint moves.
+    check_rate_hz : float
+        Rate of the per-piece dense limit check.
+    target_ratio : float
+        Pieces whose dense ratio exceeds this are retimed with scaled-down limits.
+    max_refine : int
+        At most this many grid refinements per piece (intervals where a limit is passed are cut
+        into ``subdivide`` parts).
+    subdivide : int
+    max_rescale : int
+        After that, at most this many re-solves with all limits of the piece scaled down by the
+        largest ratio.
+    """
+
+    grid_per_interval: int = 3
+    min_grid_intervals: int = 8
+    short_piece_m: float = 1e-4
+    check_rate_hz: float = 2000.0
+    target_ratio: float = 1.001
+    max_refine: int = 4
+    subdivide: int = 4
+    max_rescale: int = 3
+
+
+def _time_law(s: np.ndarray, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Grid times (N,) and constant accelerations (N-1,) of a path-velocity profile."""
+    ds = np.diff(s)
+    den = sd[:-1] + sd[1:]
+    if np.any(den <= 0.0):
+        raise LimitsError("the retimed path stops inside a piece (the limits leave no feasible speed)")
+    t = np.r_[0.0, np.cumsum(2.0 * ds / den)]
+    sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * ds)
+    return t, sdd
+
+
+def _trapezoid(length: float, v: float, a: float) -> tuple[np.ndarray, np.ndarray]:
+    """Time-optimal rest-to-rest profile over ``length``: grid s (N,) and path speeds sd (N,)."""
+    if length * a > v * v:  # reaches the speed limit
+        s1 = 0.5 * v * v / a
+        return np.array([0.0, s1, length - s1, length]), np.array([0.0, v, v, 0.0])
+    return np.array([0.0, 0.5 * length, length]), np.array([0.0, math.sqrt(length * a), 0.0])
+
+
+def _dense_ratio(piece: TimedPiece, v_max: np.ndarray, a_max: np.ndarray, rate_hz: float,
+                 tip_speed_limit: float | None = None, tip_gain: TipGain | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Sample times (N,) and the largest limit ratio at each (N,) of a piece."""
+    n = max(int(math.ceil(piece.duration * rate_hz)) + 1, 2)
+    tl = np.unique(np.r_[np.linspace(0.0, piece.duration, n), piece.t])
+    q, qd, qdd = piece.evaluate(tl)
+    ratio = np.maximum((np.abs(qd) / v_max).max(axis=1), (np.abs(qdd) / a_max).max(axis=1))
+    if tip_speed_limit is not None:
+        if tip_gain is None:  # s is the tip's arc length
+            i = np.clip(np.searchsorted(piece.t, tl, side="right") - 1, 0, len(piece.sdd) - 1)
+            speed = np.maximum(piece.sd[i] + piece.sdd[i] * (tl - piece.t[i]), 0.0)
+        else:
+            speed = tip_gain(q, qd)  # |J qd|: the gain of the time derivative is the tip speed
+        ratio = np.maximum(ratio, speed / tip_speed_limit)
+    return tl, ratio
+
+
+TipGain = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""``gain(q (N, n), dq_ds (N, n)) -> (N,)``: pen-tip speed per unit path speed, |J(q) dq/ds|."""
+
+
+class _PathSpeedBound(toppra.constraint.LinearConstraint):
+    """TOPP-RA constraint sd <= bound(s) with ``bound`` evaluated at the grid points."""
+
+    def __init__(self, bound: Callable[[np.ndarray], np.ndarray]):
+        super().__init__()
+        self.dof = -1
+        self._bound = bound
+
+    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+        ub = np.asarray(self._bound(np.asarray(gridpoints, float)), float)
+        xbound = np.column_stack([np.zeros(len(ub)), ub * ub])
+        return None, None, None, None, None, None, xbound
+
+
+_CONSTRAINTS: dict[bytes, list] = {}
+
+
+def _constraints(vl: np.ndarray, al: np.ndarray) -> list:
+    """TOPP-RA joint velocity and acceleration constraints (cached: they do not depend on the path)."""
+    key = np.r_[vl, al].tobytes()
+    found = _CONSTRAINTS.get(key)
+    if found is None:
+        found = [
+            toppra.constraint.JointVelocityConstraint(np.column_stack([-vl, vl])),
+            toppra.constraint.JointAccelerationConstraint(
+                np.column_stack([-al, al]), discretization_scheme=toppra.constraint.DiscretizationType.Interpolation
+            ),
+        ]
+        if len(_CONSTRAINTS) > 64:
+            _CONSTRAINTS.clear()
+        _CONSTRAINTS[key] = found
+    return found
+
+
+def _toppra_speeds(tp, grid: np.ndarray, vl: np.ndarray, al: np.ndarray, n_waypoints: int,
+                   speed_bound: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+    """TOPP-RA's time-optimal path speeds (N,) on ``grid`` from rest to rest (``speed_bound``:
+    an extra bound on the path speed at the grid points)."""
+    constraints = _constraints(vl, al)
+    if speed_bound is not None:
+        constraints = constraints + [_PathSpeedBound(speed_bound)]
+    inst = toppra.algorithm.TOPPRA(constraints, tp, gridpoints=grid, solver_wrapper="seidel",
+                                   parametrizer="ParametrizeConstAccel")
+    _, sd, _ = inst.compute_parameterization(0.0, 0.0)
+    if sd is None or not np.all(np.isfinite(sd)):
+        raise LimitsError(f"TOPP-RA found no time parameterisation within the joint limits for a piece of "
+                          f"{n_waypoints} waypoints")
+    sd = np.maximum(np.asarray(sd, float), 0.0)
+    sd[0] = sd[-1] = 0.0
+    return sd
+
+
+def _straight_piece(q: np.ndarray, s: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, path: CubicSpline,
+                    pen_down: bool, t0: float, tip_speed_limit: float | None,
+                    tip_gain: TipGain | None) -> TimedPiece:
+    """A straight joint-space move with the exact time-optimal rest-to-rest profile."""
+    dq_ds = (q[1] - q[0]) / (s[1] - s[0])
+    d = np.abs(dq_ds)
+    with np.errstate(divide="ignore"):
+        v_s = float(np.min(np.where(d > 0, v_max / d, np.inf)))
+        a_s = float(np.min(np.where(d > 0, a_max / d, np.inf)))
+    if tip_speed_limit is not None:
+        gain = 1.0
+        if tip_gain is not None:
+            w = np.linspace(0.0, 1.0, 9)[:, None]
+            gain = float(np.max(tip_gain(q[0] + w * (q[1] - q[0]), np.repeat(dq_ds[None, :], 9, axis=0))))
+        v_s = min(v_s, tip_speed_limit / max(gain, 1e-12))
+    if not (math.isfinite(v_s) and math.isfinite(a_s)):
+        raise LimitsError("a straight piece has no joint motion to time")
+    grid, sd = _trapezoid(float(s[1] - s[0]), v_s, a_s)
+    grid = grid + s[0]
+    t, sdd = _time_law(grid, sd)
+    return TimedPiece(t0=t0, t=t, s=grid, sd=sd, sdd=sdd, path=path, pen_down=pen_down)
+
+
+def retime_piece(
+    q: np.ndarray,
+    s: np.ndarray,
+    v_max: np.ndarray,
+    a_max: np.ndarray,
+    *,
+    pen_down: bool = False,
+    t0: float = 0.0,
+    tip_speed_limit: float | None = None,
+    tip_gain: TipGain | None = None,
+    settings: RetimeSettings = RetimeSettings(),
+) -> TimedPiece:
+    """Retime one piece from rest to rest.
+
+    Parameters
+    ----------
+    q : np.ndarray
+        (M, n) joint waypoints (rad), M >= 2.
+    s : np.ndarray
+        (M,) strictly increasing path coordinate of the waypoints.
+    v_max, a_max : np.ndarray
+        (n,) velocity and acceleration limits.
+    pen_down : bool
+    t0 : float
+        Start time of the piece in the trajectory.
+    tip_speed_limit : float, optional
+        Pen-tip speed limit (m/s).
+    tip_gain : callable, optional
+        Tip speed per unit path speed (see ``TipGain``); without it ``s`` is taken to be the
+        tip's arc length (gain 1).
+
+    Returns
+    -------
+    TimedPiece
+
+    Raises
+    ------
+    LimitsError
+        TOPP-RA finds no feasible parameterisation.
+    """
+    q = np.asarray(q, float)
+    s = np.asarray(s, float)
+    if len(s) < 2 or np.any(np.diff(s) <= 0):
+        raise InvalidPathError("a piece needs at least two waypoints with increasing path coordinate")
+    straight = len(s) == 2 or (s[-1] - s[0]) < settings.short_piece_m
+    if straight:
+        q = q[[0, -1]]
+        s = s[[0, -1]]
+    path = CubicSpline(s, q, bc_type="not-a-knot")
+    if straight:
+        return _straight_piece(q, s, v_max, a_max, path, pen_down, t0, tip_speed_limit, tip_gain)
+    m = max(settings.grid_per_interval, int(math.ceil(settings.min_grid_intervals / (len(s) - 1))))
+    frac = np.linspace(0.0, 1.0, m + 1)[:-1]
+    grid = np.r_[(s[:-1, None] + np.diff(s)[:, None] * frac[None, :]).ravel(), s[-1]]
+    tp = toppra.SplineInterpolator(s, q)
+    speed_bound = None
+    if tip_speed_limit is not None:
+        if tip_gain is None:
+            def speed_bound(ss: np.ndarray) -> np.ndarray:
+                return np.full(len(ss), float(tip_speed_limit))
+        else:
+            def speed_bound(ss: np.ndarray) -> np.ndarray:
+                g = tip_gain(path(ss), path(ss, 1))
+                return tip_speed_limit / np.maximum(g, 1e-12)
+    scale = 1.0
+    piece = None
+    for it in range(settings.max_refine + settings.max_rescale + 1):
+        bound = None if speed_bound is None else (lambda ss, f=speed_bound, k=scale: k * f(ss))
+        sd = _toppra_speeds(tp, grid, v_max * scale, a_max * scale, len(s), bound)
+        t, sdd = _time_law(grid, sd)
+        piece = TimedPiece(t0=t0, t=t, s=grid, sd=sd, sdd=sdd, path=path, pen_down=pen_down)
+        tl, ratio = _dense_ratio(piece, v_max, a_max, settings.check_rate_hz, tip_speed_limit, tip_gain)
+        bad = ratio > settings.target_ratio
+        if not np.any(bad):
+            break
+        if it < settings.max_refine:
+            # Subdivide the grid intervals (and their neighbours) where the limits are passed.
+            cells = np.unique(np.clip(np.searchsorted(t, tl[bad], side="right") - 1, 0, len(grid) - 2))
+            cells = np.unique(np.clip(np.r_[cells - 1, cells, cells + 1], 0, len(grid) - 2))
+            sub = np.linspace(0.0, 1.0, settings.subdivide + 1)[1:-1]
+            extra = (grid[cells, None] + (grid[cells + 1] - grid[cells])[:, None] * sub[None, :]).ravel()
+            grid = np.union1d(grid, extra)
+        else:
+            # Last resort: retime the whole piece with proportionally lower limits.
+            scale /= float(ratio.max())
+    assert piece is not None
+    return piece
+
+
+def _piece_coordinate(points: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """Path coordinate by tip arc length (or joint arc length) of all waypoints (M,), and the
+    waypoints (M', n) and coordinates (M',) left after dropping repeats."""
+    dp = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    dq = np.linalg.norm(np.diff(q, axis=0), axis=1)
+    if dp.sum() > 1e-9:
+        keep = np.r_[True, dp > 1e-10]
+        step = dp
+        tip = True
+    else:
+        keep = np.r_[True, dq > 1e-10]
+        step = dq
+        tip = False
+    s_all = np.r_[0.0, np.cumsum(step)]
+    return s_all, q[keep], s_all[keep], tip
+
+
+def retime(
+    path: JointPath,
+    spec: RobotSpec,
+    *,
+    breaks: np.ndarray | None = None,
+    tip_speed_limit: float | None = None,
+    tip_gain: TipGain | None = None,
+    settings: RetimeSettings | None = None,
+) -> JointTrajectory:
+    """Time-optimal trajectory through a joint path, rest to rest between breaks.
+
+    Parameters
+    ----------
+    path : JointPath
+        Joint waypoints (K, n) with their planned tip points and pen flags.
+    spec : RobotSpec
+        Velocity and acceleration limits.
+    breaks : np.ndarray, optional
+        Waypoint indices where the path is split (default: ``path.breaks``); 0 and K - 1 are
+        always breaks.
+    tip_speed_limit : float, optional
+        Pen-tip speed limit (m/s) on every piece.
+    tip_gain : callable, optional
+        ``gain(q, dq_ds) -> |J(q) dq_ds|`` (N,), the pen-tip speed per unit path speed (e.g.
+        :meth:`planners.ik.JointPathSolver.tip_gain`); enforces the tip speed limit on the
+        actual tip motion. Without it the tip's arc length stands in for it.
+    settings : RetimeSettings, optional
+
+    Returns
+    -------
+    JointTrajectory
+
+    Raises
+    ------
+    LimitsError
+        No feasible time parameterisation.
+    InvalidPathError
+        Bad breaks or a non-positive tip speed limit.
+    """
+    settings = settings or RetimeSettings()
+    K = len(path.q)
+    if tip_speed_limit is not None and not (math.isfinite(tip_speed_limit) and tip_speed_limit > 0):
+        raise InvalidPathError(f"tip speed limit must be a positive number of m/s, got {tip_speed_limit!r}")
+    b = np.asarray(path.breaks if breaks is None else breaks, int)
+    if np.any(b < 0) or np.any(b >= K):
+        raise InvalidPathError(f"breaks must lie in [0, {K - 1}]")
+    b = np.unique(np.r_[0, b, K - 1])
+    pieces: list[TimedPiece] = []
+    waypoint_t = np.zeros(K)
+    t0 = 0.0
+    for a, e in zip(b[:-1], b[1:]):
+        s_all, q, s, tip = _piece_coordinate(path.points[a : e + 1], path.q[a : e + 1])
+        if len(s) < 2:
+            waypoint_t[a : e + 1] = t0
+            continue  # does not move
+        piece = retime_piece(q, s, spec.v_max, spec.a_max, pen_down=bool(np.all(path.pen_down[a : e + 1])), t0=t0,
+                             tip_speed_limit=tip_speed_limit if tip else None, tip_gain=tip_gain,
+                             settings=settings)
+        waypoint_t[a : e + 1] = t0 + piece.time_at(s_all)
+        pieces.append(piece)
+        t0 += piece.duration
+    return JointTrajectory(pieces, path.joint_names, path.q[0], waypoint_times=waypoint_t)
