@@ -52,12 +52,13 @@ def digit_path(digit: int, seed: int, *, size: int, height: float, angle_deg: fl
 
 def draw(path: np.ndarray, shape: tuple[int, int], width: float, *, ink: int = 0, paper: int = 255,
          channels: int = 3) -> np.ndarray:
-    """Anti-aliased pen stroke along ``path`` (pixel centres at c + 0.5) on a uint8 page."""
-    img = np.full(shape + ((channels,) if channels > 1 else ()), paper, np.uint8)
-    pts = np.round((path - 0.5) * 16).astype(np.int32).reshape(-1, 1, 2)
-    colour = (ink,) * channels if channels > 1 else ink
-    cv2.polylines(img, [pts], False, colour, thickness=max(1, int(round(width))), lineType=cv2.LINE_AA, shift=4)
-    return img
+    """A round pen of ``width`` px along ``path`` (pixel centres at c + 0.5), anti-aliased with
+    exact distances (the package's renderer), on a uint8 page of ``shape`` (H, W)."""
+    h, w = shape
+    cover = D.render_trajectories(np.asarray(path, dtype=np.float64)[None], width / 2.0, size=max(h, w),
+                                  antialias=True)[0, :h, :w]
+    img = np.round(paper + (ink - paper) * cover).astype(np.uint8)
+    return np.repeat(img[..., None], channels, axis=2) if channels > 1 else img
 
 
 def along(x: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -565,8 +566,8 @@ def test_orientation_matrices_match_the_array_operations(orientation):
 
 
 def test_big_jpeg_decodes_at_reduced_scale_with_an_exact_transform(tmp_path, rng):
-    path = digit_path(2, 9, size=3000, height=900, angle_deg=3, centre=(1700, 1100))
-    big = photo(path, (2250, 3000), 45, rng)
+    path = digit_path(2, 9, size=2000, height=700, angle_deg=3, centre=(1100, 700))
+    big = photo(path, (1500, 2000), 30, rng)
     p = tmp_path / "photo.jpg"
     Image.fromarray(big).save(p, quality=85)
     x, A = I.preprocess(p, return_transform=True)
@@ -577,13 +578,16 @@ def test_big_jpeg_decodes_at_reduced_scale_with_an_exact_transform(tmp_path, rng
     assert np.abs(x - ref).mean() < 0.03 and same_transform(A, A_ref, 0.2)
 
 
-def test_small_images_work():
-    path = digit_path(6, 3, size=40, height=26, centre=(20, 20))
-    small = draw(path, (40, 40), 3, ink=255, paper=0, channels=1)
-    x, A = I.preprocess(small, return_transform=True)
-    q = to_network(A, path)
-    assert along(x, q).mean() > 0.7
-    assert abs(np.ptp(q[:, 1]) - TARGET_H) < 1.5
+@pytest.mark.parametrize("pen", [2, 5])
+def test_small_images_work(pen):
+    """40 x 40 light-on-dark inputs (MNIST-sized) are traced between their pixels."""
+    for digit in range(10):
+        path = digit_path(digit, 3, size=40, height=26, centre=(20, 20))
+        small = draw(path, (40, 40), pen, ink=255, paper=0, channels=1)
+        x, A = I.preprocess(small, return_transform=True)
+        q = to_network(A, path)
+        assert along(x, q).mean() > 0.8, digit
+        assert abs(np.ptp(q[:, 1]) - TARGET_H) < 0.6, digit
 
 
 @pytest.mark.skipif(not MNIST.exists(), reason="MNIST test images not available")
