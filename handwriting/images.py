@@ -38,12 +38,14 @@ from typing import Literal, Union, overload
 import cv2
 import numpy as np
 from PIL import Image, UnidentifiedImageError
+from scipy.ndimage import find_objects
 
 from handwriting.errors import (
     BlankImageError,
     ImageNotFoundError,
     ImageTooLargeError,
     ImageUnreadableError,
+    NoDigitsError,
     NotAnImageError,
 )
 
@@ -58,6 +60,7 @@ __all__ = [
     "stroke_width",
     "preprocess",
     "preprocess_details",
+    "preprocess_digits",
     "invert_affine",
     "map_points",
 ]
@@ -944,6 +947,81 @@ def preprocess_details(image: ImageSource, *, settings: PreprocessSettings | Non
     grey, work_to_input = _to_grey(dec, s, s.work_size)
     ink = _find_ink(grey, s, dec.name)
     return _render(ink, s, work_to_input, dec.input_size, dec.name)
+
+
+def _group_digits(ink: _Ink, min_overlap: float = 0.5) -> list[np.ndarray]:
+    """Split the kept ink components into digits, left to right.
+
+    Components whose column ranges overlap by at least ``min_overlap`` of the narrower range
+    belong to one digit (a 5's detached bar, a 4 written in two strokes). Returns one
+    component look-up table (bool (n,)) per digit.
+    """
+    objects = find_objects(ink.labels)
+    n = len(objects) + 1
+    kept = np.ones(n, dtype=bool) if ink.keep_lut is None else ink.keep_lut.copy()
+    kept[0] = False
+    spans = sorted((sl[1].start, sl[1].stop, lab) for lab, sl in enumerate(objects, start=1)
+                   if sl is not None and kept[lab])
+    groups: list[tuple[int, int, list[int]]] = []
+    for x0, x1, lab in spans:
+        if groups:
+            g0, g1, members = groups[-1]
+            overlap = min(g1, x1) - max(g0, x0)
+            if overlap >= min_overlap * min(g1 - g0, x1 - x0):
+                groups[-1] = (min(g0, x0), max(g1, x1), members + [lab])
+                continue
+        groups.append((x0, x1, [lab]))
+    luts = []
+    for _, _, members in groups:
+        lut = np.zeros(n, dtype=bool)
+        lut[members] = True
+        luts.append(lut)
+    return luts
+
+
+def preprocess_digits(image: ImageSource, *, settings: PreprocessSettings | None = None,
+                      max_digits: int = 12) -> list[Preprocessed]:
+    """Preprocess every digit of a written number, left to right.
+
+    The ink is found once for the whole image (as in :func:`preprocess`); its connected
+    components are grouped into digits by their column ranges (components overlapping by half
+    the narrower one's width are one digit), and each digit is scaled, centred and drawn on
+    its own, with its own transform to the input image's pixels.
+
+    Parameters
+    ----------
+    image : str, os.PathLike, np.ndarray or PIL.Image.Image
+        See :func:`read_image`.
+    settings : PreprocessSettings, optional
+        As for :func:`preprocess`.
+    max_digits : int
+        More separate pieces of ink than this is not a number.
+
+    Returns
+    -------
+    list of Preprocessed
+        One per digit, ordered by the digit's left edge.
+
+    Raises
+    ------
+    NoDigitsError
+        More than ``max_digits`` separate pieces of ink.
+    BlankImageError
+        No ink; and every error of :func:`read_image`.
+    """
+    s = settings or DEFAULT_SETTINGS
+    dec = _decode(image, s, s.work_size)
+    grey, work_to_input = _to_grey(dec, s, s.work_size)
+    ink = _find_ink(grey, s, dec.name)
+    luts = _group_digits(ink)
+    if len(luts) > max_digits:
+        raise NoDigitsError(
+            f"image {dec.name} holds {len(luts)} separate pieces of ink, more than a number of "
+            f"{max_digits} digits"
+        )
+    if len(luts) == 1:  # one digit: exactly what preprocess gives
+        return [_render(ink, s, work_to_input, dec.input_size, dec.name)]
+    return [_render(ink.select(lut), s, work_to_input, dec.input_size, dec.name) for lut in luts]
 
 
 @overload

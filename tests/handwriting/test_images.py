@@ -25,6 +25,7 @@ from handwriting.errors import (
     ImageNotFoundError,
     ImageTooLargeError,
     ImageUnreadableError,
+    NoDigitsError,
     NotAnImageError,
 )
 
@@ -605,6 +606,51 @@ def test_mnist_digits_are_centred_and_sized_like_the_training_digits():
         # the thick MNIST stroke becomes the thin training stroke
         assert x.sum() / (x > 0.5).sum() > 0.7 and (x > 0.5).sum() < 0.12 * 1600
     assert abs(np.median(heights) - (TARGET_H + 1)) <= 1.0  # path height + the pen's half-covered ends
+
+
+# ------------------------------------------------------------------------------------------
+# Numbers: several digits in one image
+# ------------------------------------------------------------------------------------------
+
+
+def test_number_is_split_into_its_digits_left_to_right():
+    img = np.full((300, 900), 255, np.uint8)
+    paths = []
+    for i, d in enumerate([2, 0, 7, 4]):
+        p = digit_path(d, 40 + i, size=300, height=200, angle_deg=4, centre=(130 + 200 * i, 150 + 10 * (-1) ** i))
+        paths.append(p)
+        img = np.minimum(img, draw(p, (300, 900), 14, channels=1))
+    found = I.preprocess_digits(img)
+    assert len(found) == 4
+    for r, p in zip(found, paths):
+        q = to_network(r.transform, p)
+        assert along(r.image, q).mean() > 0.85
+        assert abs(np.ptp(q[:, 1]) - TARGET_H) < 0.6
+    lefts = [r.ink_bbox[0] for r in found]
+    assert lefts == sorted(lefts)
+
+
+def test_digit_in_pieces_stays_one_digit_and_one_digit_matches_preprocess(three):
+    traj = D.digit_trajectory(5, np.random.default_rng(2))
+    path = (traj - 20.0) * (250 / TARGET_H) + 200.0
+    bar_end = int(np.argmax(path[:, 1] > path[0, 1] + 25))  # the top bar, lifted off the page
+    img = np.minimum(draw(path[:bar_end - 8], (400, 400), 12, channels=1), draw(path[bar_end:], (400, 400), 12, channels=1))
+    assert cv2.connectedComponents((img < 128).astype(np.uint8))[0] == 3  # two pieces of ink
+    found = I.preprocess_digits(img)
+    assert len(found) == 1
+    img3, _ = three
+    (only,) = I.preprocess_digits(img3)
+    x, A = I.preprocess(img3, return_transform=True)
+    assert np.array_equal(only.image, x) and np.array_equal(only.transform, A)
+
+
+def test_too_many_pieces_is_not_a_number():
+    img = np.full((200, 1200), 255, np.uint8)
+    for i in range(15):
+        cv2.line(img, (40 + 75 * i, 60), (60 + 75 * i, 140), 0, 8)
+    with pytest.raises(NoDigitsError, match="15 separate pieces"):
+        I.preprocess_digits(img)
+    assert len(I.preprocess_digits(img, max_digits=20)) == 15
 
 
 # ------------------------------------------------------------------------------------------
