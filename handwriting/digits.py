@@ -29,11 +29,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Sequence
 
 import cv2
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from handwriting.errors import DatasetError
 
@@ -48,6 +48,7 @@ __all__ = [
     "minimum_jerk",
     "chord_parameter",
     "interpolate_stroke",
+    "interpolate_strokes",
     "units_to_pixels",
     "digit_trajectory",
     "random_affine",
@@ -351,12 +352,20 @@ def minimum_jerk(n_samples: int = N_SAMPLES) -> np.ndarray:
 
     Returns
     -------
-    (n_samples,) array rising from 0 to 1 with zero velocity and acceleration at both ends.
+    (n_samples,) array rising from 0 to 1 with zero velocity and acceleration at both ends
+    (read-only; cached).
     """
-    if int(n_samples) < 2:
-        raise DatasetError(f"n_samples must be at least 2, got {n_samples!r}")
-    t = np.linspace(0.0, 1.0, int(n_samples))
-    return t**3 * (10.0 + t * (-15.0 + 6.0 * t))
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 2:
+        raise DatasetError(f"n_samples must be an integer >= 2, got {n_samples!r}")
+    return _minimum_jerk(int(n_samples))
+
+
+@lru_cache(maxsize=8)
+def _minimum_jerk(n: int) -> np.ndarray:
+    t = np.linspace(0.0, 1.0, n)
+    s = t**3 * (10.0 + t * (-15.0 + 6.0 * t))
+    s.setflags(write=False)
+    return s
 
 
 def chord_parameter(points: np.ndarray) -> np.ndarray:
@@ -368,30 +377,106 @@ def chord_parameter(points: np.ndarray) -> np.ndarray:
     return q / q[-1]
 
 
-def interpolate_stroke(points: np.ndarray, n_samples: int = N_SAMPLES) -> np.ndarray:
-    """Pchip through ``points`` over the normalised chord length, at minimum-jerk progress.
+def _pchip_slopes(h: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Fritsch-Carlson derivatives at the knots, batched: h, m (B, K-1, D) -> (B, K, D).
+
+    Interior: weighted harmonic mean of the neighbouring secants (0 at a change of sign or a
+    flat secant); ends: the shape-preserving three-point formula (as MATLAB's and SciPy's pchip).
+    """
+    b, k1, dim = m.shape
+    if k1 == 1:
+        return np.concatenate([m, m], axis=1)
+    d = np.zeros((b, k1 + 1, dim))
+    m0, m1 = m[:, :-1], m[:, 1:]
+    h0, h1 = h[:, :-1], h[:, 1:]
+    w1 = 2.0 * h1 + h0
+    w2 = h1 + 2.0 * h0
+    flat = (np.sign(m0) != np.sign(m1)) | (m0 == 0) | (m1 == 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        whmean = (w1 / m0 + w2 / m1) / (w1 + w2)
+        d[:, 1:-1] = np.where(flat, 0.0, 1.0 / whmean)
+
+    def edge(ha, hb, ma, mb):
+        e = ((2.0 * ha + hb) * ma - ha * mb) / (ha + hb)
+        e = np.where(np.sign(e) != np.sign(ma), 0.0, e)
+        return np.where((np.sign(ma) != np.sign(mb)) & (np.abs(e) > 3.0 * np.abs(ma)), 3.0 * ma, e)
+
+    d[:, 0] = edge(h[:, 0], h[:, 1], m[:, 0], m[:, 1])
+    d[:, -1] = edge(h[:, -1], h[:, -2], m[:, -1], m[:, -2])
+    return d
+
+
+def _pchip_eval(q: np.ndarray, y: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Piecewise cubic Hermite interpolation, batched: knots q (B, K), values y (B, K, D),
+    evaluated at s (T,) -> (B, T, D)."""
+    bsz, k, dim = y.shape
+    h = np.diff(q, axis=1)[..., None]  # (B, K-1, 1)
+    m = np.diff(y, axis=1) / h
+    d = _pchip_slopes(np.broadcast_to(h, m.shape), m)  # (B, K, D), per unit of q
+    # Per interval: start, 1 / length, and the cubic in the local coordinate t in [0, 1].
+    y0, y1, d0, d1 = y[:, :-1], y[:, 1:], h * d[:, :-1], h * d[:, 1:]
+    coef = np.concatenate(
+        [q[:, :-1, None], 1.0 / h, y0, d0, 3.0 * (y1 - y0) - 2.0 * d0 - d1, 2.0 * (y0 - y1) + d0 + d1], axis=2
+    ).reshape(bsz * (k - 1), 2 + 4 * dim)
+    idx = np.minimum((s[None, :, None] >= q[:, None, 1:]).sum(axis=-1), k - 2)  # (B, T)
+    c = coef[idx + (k - 1) * np.arange(bsz)[:, None]]  # (B, T, 2 + 4 D)
+    t = ((s[None, :] - c[..., 0]) * c[..., 1])[..., None]
+    c0, c1, c2, c3 = (c[..., 2 + j * dim : 2 + (j + 1) * dim] for j in range(4))
+    return c0 + t * (c1 + t * (c2 + t * c3))
+
+
+def interpolate_strokes(points: Sequence[np.ndarray], n_samples: int = N_SAMPLES) -> np.ndarray:
+    """Pchip through each set of control points over its normalised chord length, sampled at
+    minimum-jerk progress (vectorised over strokes with the same number of points).
 
     Parameters
     ----------
-    points : (K, 2) array
+    points : B arrays of shape (K_i, 2)
         Control points in visiting order (any units). Consecutive duplicates are dropped.
     n_samples : int
         Number of equally timed samples.
 
     Returns
     -------
-    (n_samples, 2) float64 array in the units of ``points``; the first and last samples are
-    the first and last points.
+    (B, n_samples, 2) float64 array in the units of the points; each stroke's first and last
+    samples are its first and last points.
     """
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
-        raise DatasetError(f"expected (K >= 2, 2) control points, got shape {pts.shape}")
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12])
-    pts = pts[keep]
-    q = chord_parameter(pts)
-    out = PchipInterpolator(q, pts, axis=0)(minimum_jerk(n_samples))
-    out[0], out[-1] = pts[0], pts[-1]
+    s = minimum_jerk(n_samples)
+    out = np.empty((len(points), len(s), 2))
+    groups: dict[int, list[np.ndarray]] = {}
+    where: dict[int, list[int]] = {}
+    for i, pts in enumerate(points):
+        p = np.asarray(pts, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2:
+            raise DatasetError(f"expected (K >= 2, 2) control points, got shape {p.shape}")
+        groups.setdefault(len(p), []).append(p)
+        where.setdefault(len(p), []).append(i)
+    for k, plist in groups.items():
+        pts = np.stack(plist)  # (G, K, 2)
+        idx = np.asarray(where[k])
+        if not np.all(np.isfinite(pts)):
+            raise DatasetError("control points must be finite")
+        seg = np.linalg.norm(np.diff(pts, axis=1), axis=2)  # (G, K-1)
+        dup = (seg <= 1e-12).any(axis=1)
+        for j in np.nonzero(dup)[0]:  # rare: drop consecutive duplicates, one stroke at a time
+            p = pts[j][np.concatenate([[True], seg[j] > 1e-12])]
+            if len(p) < 2:
+                raise DatasetError("a stroke needs at least two distinct points")
+            out[idx[j]] = interpolate_strokes([p], n_samples)[0]
+        ok = ~dup
+        if ok.any():
+            pts, seg = pts[ok], seg[ok]
+            q = np.concatenate([np.zeros((len(pts), 1)), np.cumsum(seg, axis=1)], axis=1)
+            q /= q[:, -1:]
+            res = _pchip_eval(q, pts, s)
+            res[:, 0], res[:, -1] = pts[:, 0], pts[:, -1]
+            out[idx[ok]] = res
     return out
+
+
+def interpolate_stroke(points: np.ndarray, n_samples: int = N_SAMPLES) -> np.ndarray:
+    """One stroke: (K, 2) control points -> (n_samples, 2); see :func:`interpolate_strokes`."""
+    return interpolate_strokes([points], n_samples)[0]
 
 
 def units_to_pixels(points: np.ndarray, size: int = IMAGE_SIZE) -> np.ndarray:
@@ -497,7 +582,7 @@ def render_trajectories(
     *,
     size: int = IMAGE_SIZE,
     antialias: bool = False,
-    chunk: int = 256,
+    chunk: int = 64,
 ) -> np.ndarray:
     """Rasterise polylines: ink where a pixel centre is within the stroke radius of the path.
 
@@ -517,7 +602,8 @@ def render_trajectories(
         False: 1.0 where ``distance <= width``, else 0. True: coverage
         ``clip(width + 0.5 - distance, 0, 1)`` (a 1 px ramp centred on the edge).
     chunk : int
-        Paths processed at once (memory ~ chunk * T * 25 * 8 bytes per temporary).
+        Paths processed at once (memory ~ chunk * T * 16 * 8 bytes per temporary; small
+        chunks stay in cache).
 
     Returns
     -------
@@ -541,51 +627,58 @@ def render_trajectories(
     if t_len == 1:  # a dot: one zero-length segment
         tr = np.repeat(tr, 2, axis=1)
         wid = np.repeat(wid, 2, axis=1)
-    out = np.zeros((b, size * size), dtype=np.float32)
+    out = np.empty((b, size, size), dtype=np.float32)
     for lo in range(0, b, chunk):
         hi = min(lo + chunk, b)
-        _render_chunk(tr[lo:hi], wid[lo:hi], out[lo:hi], size, antialias)
-    return out.reshape(b, size, size)
+        out[lo:hi] = _render_chunk(tr[lo:hi], wid[lo:hi], size, antialias)
+    return out
 
 
-def _render_chunk(tr: np.ndarray, wid: np.ndarray, out: np.ndarray, size: int, antialias: bool) -> None:
+def _render_chunk(tr: np.ndarray, wid: np.ndarray, size: int, antialias: bool) -> np.ndarray:
+    """(B, T, 2) paths, (B, T) radii -> (B, size, size) float32 (see :func:`render_trajectories`).
+
+    Each segment tests a K x K window of pixels around it; windows go into a canvas padded by
+    more than K on every side (so they never need bounds checks) that is cropped at the end.
+    """
+    bsz = tr.shape[0]
     p, q = tr[:, :-1], tr[:, 1:]  # (B, S, 2)
-    wp, wq = wid[:, :-1], wid[:, 1:]  # (B, S)
-    reach = np.maximum(wp, wq) + (0.5 if antialias else 0.0)  # (B, S)
-    lo = np.minimum(p, q) - reach[..., None]
-    hi = np.maximum(p, q) + reach[..., None]
-    # Pixel indices whose centres (i + 0.5) can be within reach: i >= lo - 0.5.
-    first = np.ceil(lo - 0.5).astype(np.int64)  # (B, S, 2)
-    k = int(np.ceil(np.max(hi - lo))) + 1 if hi.size else 1
-    offs = np.arange(k)
-    cols = first[..., 0, None] + offs  # (B, S, K)
-    rows = first[..., 1, None] + offs
-    cx = (cols + 0.5)[:, :, None, :]  # (B, S, 1, K)
-    cy = (rows + 0.5)[:, :, :, None]  # (B, S, K, 1)
     d = q - p
-    dd = np.maximum(np.einsum("bsi,bsi->bs", d, d), 1e-300)[..., None, None]
-    rx = cx - p[..., 0, None, None]
-    ry = cy - p[..., 1, None, None]
-    dx, dy = d[..., 0, None, None], d[..., 1, None, None]
-    u = np.clip((rx * dx + ry * dy) / dd, 0.0, 1.0)  # (B, S, K, K)
-    ex = rx - u * dx
-    ey = ry - u * dy
-    dist = np.sqrt(ex * ex + ey * ey)
-    w = wp[..., None, None] + u * (wq - wp)[..., None, None]
+    wp, wq = wid[:, :-1], wid[:, 1:]  # (B, S)
+    reach = np.maximum(wp, wq) + (0.5 if antialias else 0.0)
+    lo = np.minimum(p, q) - reach[..., None]
+    span = np.abs(d) + 2.0 * reach[..., None]
+    k = int(np.ceil(span.max())) + 1
+    pad = k + 1
+    side = size + 2 * pad
+    # First pixel index (padded canvas) whose centre can be within reach: i + 0.5 >= lo.
+    first = np.clip(np.ceil(lo - 0.5).astype(np.int64) + pad, 0, side - k)  # (B, S, 2)
+    offs = np.arange(k, dtype=np.float64)
+    # Pixel centre minus segment start, per window column (x) and row (y): (B, S, K).
+    rx = (first[..., 0] - pad + 0.5 - p[..., 0])[..., None] + offs
+    ry = (first[..., 1] - pad + 0.5 - p[..., 1])[..., None] + offs
+    dd = np.maximum((d * d).sum(axis=-1), 1e-300)
+    dx, dy = (d[..., 0] / dd)[..., None], (d[..., 1] / dd)[..., None]
+    # Projection parameter of each pixel centre on the segment, clipped to it: (B, S, K, K).
+    u = (ry * dy)[..., :, None] + (rx * dx)[..., None, :]
+    np.clip(u, 0.0, 1.0, out=u)
+    ex = rx[..., None, :] - u * d[..., 0, None, None]
+    ey = ry[..., :, None] - u * d[..., 1, None, None]
+    ex *= ex
+    ey *= ey
+    ex += ey  # squared distance
+    variable = not np.array_equal(wp, wq)
+    w = wp[..., None, None] + u * (wq - wp)[..., None, None] if variable else wp[..., None, None]
+    base = (np.arange(bsz)[:, None] * side + first[..., 1]) * side + first[..., 0]  # (B, S)
+    kk = np.arange(k)
+    flat = base[..., None, None] + (kk[:, None] * side + kk[None, :])  # (B, S, K, K)
+    canvas = np.zeros(bsz * side * side, dtype=np.float32)
     if antialias:
-        val = np.clip(w + 0.5 - dist, 0.0, 1.0)
+        val = np.clip(w + 0.5 - np.sqrt(ex), 0.0, 1.0)
         hit = val > 0.0
+        np.maximum.at(canvas, flat[hit], val[hit].astype(np.float32))
     else:
-        hit = dist <= w
-    inside = ((cols >= 0) & (cols < size))[:, :, None, :] & ((rows >= 0) & (rows < size))[:, :, :, None]
-    hit &= inside
-    bidx = np.broadcast_to(np.arange(tr.shape[0])[:, None, None, None], hit.shape)
-    flat = bidx * (size * size) + np.broadcast_to(rows[:, :, :, None] * size + cols[:, :, None, :], hit.shape)
-    flat_out = out.reshape(-1)
-    if antialias:
-        np.maximum.at(flat_out, flat[hit], val[hit].astype(np.float32))
-    else:
-        flat_out[flat[hit]] = 1.0
+        canvas[flat[ex <= w * w]] = 1.0
+    return canvas.reshape(bsz, side, side)[:, pad : pad + size, pad : pad + size]
 
 
 def gaussian_filter(images: np.ndarray, sigma: float) -> np.ndarray:
@@ -610,17 +703,12 @@ def gaussian_filter(images: np.ndarray, sigma: float) -> np.ndarray:
     x = np.arange(-r, r + 1, dtype=np.float64)
     ker = np.exp(-(x**2) / (2.0 * sigma**2))
     ker = (ker / ker.sum()).astype(np.float32)
-    out = imgs
-    for axis in (-2, -1):
-        pad = [(0, 0)] * out.ndim
-        pad[axis] = (r, r)
-        padded = np.pad(out, pad, mode="edge")
-        n = out.shape[axis]
-        acc = np.zeros_like(out)
-        for j, kj in enumerate(ker):
-            acc += kj * np.take(padded, np.arange(j, j + n), axis=axis)
-        out = acc
-    return out
+    lead = [(0, 0)] * (imgs.ndim - 2)
+    h, w = imgs.shape[-2:]
+    padded = np.pad(imgs, lead + [(r, r), (0, 0)], mode="edge")
+    rows = sum(kj * padded[..., j : j + h, :] for j, kj in enumerate(ker))
+    padded = np.pad(rows, lead + [(0, 0), (r, r)], mode="edge")
+    return sum(kj * padded[..., j : j + w] for j, kj in enumerate(ker)).astype(np.float32)
 
 
 def salt_and_pepper(img: np.ndarray, rng: np.random.Generator, amount: float, *, threshold: float = 0.5) -> np.ndarray:
@@ -758,11 +846,14 @@ def digit_samples(
     trajs = np.empty((b, N_SAMPLES, 2))
     widths = np.empty(b)
     mats = np.empty((b, 2, 3))
+    cps = []
     for i, (d, ss) in enumerate(zip(labels, seeds)):
-        trajs[i] = digit_trajectory(d, np.random.default_rng(child_seed(ss, 0)))
+        cps.append(control_points(d, np.random.default_rng(child_seed(ss, 0))))
         srng = np.random.default_rng(child_seed(ss, 1))
         widths[i] = style.width + style.width_jitter * srng.uniform(-1.0, 1.0)
         mats[i] = random_affine(srng)
+    if b:
+        trajs[:] = units_to_pixels(interpolate_strokes(cps, N_SAMPLES))
     imgs = gaussian_filter(render_trajectories(trajs, widths, antialias=style.antialias), style.sigma)
     if style.salt_pepper > 0:
         for i, ss in enumerate(seeds):

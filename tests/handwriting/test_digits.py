@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import pytest
 from scipy import ndimage
+from scipy.interpolate import PchipInterpolator
 
 from handwriting import digits as D
 from handwriting.errors import DatasetError
@@ -93,6 +94,18 @@ def test_same_rng_same_digit_other_rng_other_digit():
 def test_bad_digit_raises(bad):
     with pytest.raises(DatasetError, match="0-9"):
         D.control_points(bad, np.random.default_rng(0))
+
+
+def test_batched_pchip_equals_scipy(rng):
+    """The vectorised pchip is MATLAB's / SciPy's Fritsch-Carlson pchip over chord length."""
+    strokes = [D.control_points(d, rng) for d in range(10) for _ in range(5)]
+    strokes += [rng.normal(size=(k, 2)) for k in (2, 3, 4, 9)]  # short strokes, sign changes
+    strokes.append(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0]]))  # flat secants
+    got = D.interpolate_strokes(strokes)
+    s = D.minimum_jerk(301)
+    for p, g in zip(strokes, got):
+        want = PchipInterpolator(D.chord_parameter(p), p, axis=0)(s)
+        np.testing.assert_allclose(g, want, atol=1e-12)
 
 
 def test_duplicate_control_points_are_dropped():
