@@ -1,0 +1,98 @@
+"""The scene: arm, pen on the flange, table and paper; contact only between pen tip and paper."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+from pydrake.geometry import Role
+
+from robots.registry import get_robot, robot_names
+from robots.scene import PEN_TIP_FRAME, ContactSettings, build_scene
+
+
+def _collision_ids(scene):
+    inspector = scene.scene_graph.model_inspector()
+    return [g for g in inspector.GetAllGeometryIds() if inspector.GetProximityProperties(g) is not None]
+
+
+@pytest.mark.parametrize("name", robot_names())
+def test_pen_tip_is_pen_length_along_the_flange_z_axis(name):
+    spec = get_robot(name)
+    scene = build_scene(spec)
+    plant = scene.plant
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, spec.q_home)
+    X_FT = plant.CalcRelativeTransform(ctx, scene.flange_frame, scene.pen_tip_frame)
+    np.testing.assert_allclose(X_FT.translation(), [0, 0, spec.pen.length_m], atol=1e-12)
+    np.testing.assert_allclose(X_FT.rotation().matrix(), np.eye(3), atol=1e-12)
+    assert scene.pen_tip_frame.name() == PEN_TIP_FRAME
+    assert plant.num_positions() == spec.dof  # the pen and the table add no degrees of freedom
+    assert scene.paper_z == pytest.approx(spec.writing_area.z)
+
+
+@pytest.mark.parametrize("name", robot_names())
+def test_only_pen_tip_and_paper_can_collide(name):
+    scene = build_scene(get_robot(name), time_step=1e-3)
+    inspector = scene.scene_graph.model_inspector()
+    ids = _collision_ids(scene)
+    assert len(ids) > 10  # the arm keeps its collision primitives
+    unfiltered = [(a, b) for a, b in itertools.combinations(ids, 2) if not inspector.CollisionFiltered(a, b)]
+    assert len(unfiltered) == 1
+    assert set(unfiltered[0]) == {scene.tip_geometry, scene.paper_geometry}
+
+
+def test_pressed_pen_touches_the_paper_only():
+    """Lower the whole arm until the tip is 0.5 mm into the paper: one contact, the right depth,
+    although the base now sinks into the table."""
+    spec = get_robot("iiwa")
+    depth = 0.0005
+    lowered = dataclasses.replace(spec, base_xyz=(0.0, 0.0, -(spec.hover_m + depth)))
+    scene = build_scene(lowered, time_step=1e-3)
+    diagram = scene.builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    plant_ctx = scene.plant.GetMyContextFromRoot(ctx)
+    scene.plant.SetPositions(plant_ctx, scene.arm, spec.q_home)
+    sg_ctx = scene.scene_graph.GetMyContextFromRoot(ctx)
+    query = scene.scene_graph.get_query_output_port().Eval(sg_ctx)
+    pairs = query.ComputePointPairPenetration()
+    assert len(pairs) == 1
+    assert {pairs[0].id_A, pairs[0].id_B} == {scene.tip_geometry, scene.paper_geometry}
+    assert pairs[0].depth == pytest.approx(depth, abs=1e-9)
+
+
+def test_contact_material_on_tip_and_paper():
+    contact = ContactSettings(point_stiffness=4000.0, hunt_crossley_dissipation=10.0, friction=(0.4, 0.3))
+    scene = build_scene(get_robot("panda"), time_step=1e-3, contact=contact)
+    inspector = scene.scene_graph.model_inspector()
+    for g in (scene.tip_geometry, scene.paper_geometry):
+        props = inspector.GetProximityProperties(g)
+        k = props.GetProperty("material", "point_contact_stiffness")
+        assert k == pytest.approx(8000.0)  # two of 8000 in series make 4000
+        assert props.GetProperty("material", "hunt_crossley_dissipation") == pytest.approx(10.0)
+        assert props.GetProperty("material", "coulomb_friction").static_friction() == pytest.approx(0.4)
+    assert inspector.GetShape(scene.tip_geometry).radius() == pytest.approx(get_robot("panda").pen.tip_radius_m)
+
+
+def test_scene_without_table_or_contact():
+    scene = build_scene(get_robot("ur5e"), with_table=False, with_contact=False)
+    assert scene.table_body is None and scene.paper_geometry is None and scene.tip_geometry is None
+    assert not any(scene.plant.GetCollisionGeometriesForBody(scene.pen_body))
+
+
+@pytest.mark.parametrize("name", robot_names())
+def test_paper_lies_on_the_table_under_the_writing_area(name):
+    spec = get_robot(name)
+    scene = build_scene(spec)
+    inspector = scene.scene_graph.model_inspector()
+    X = inspector.GetPoseInFrame(scene.paper_geometry)
+    box = inspector.GetShape(scene.paper_geometry)
+    top = X.translation()[2] + spec.table.top_z + 0.5 * box.height()  # Box(width x, depth y, height z)
+    assert top == pytest.approx(spec.writing_area.z, abs=1e-12)
+    assert box.height() == pytest.approx(spec.writing_area.thickness_m)
+    # The box's x runs along the reader's right, its y along the reader's up.
+    assert box.width() > spec.writing_area.size_m[0] and box.depth() > spec.writing_area.size_m[1]
+    roles = [inspector.GetIllustrationProperties(g) for g in inspector.GetAllGeometryIds(Role.kIllustration)]
+    assert len(roles) > 2 * spec.dof  # arm, pen, table and paper are drawn
