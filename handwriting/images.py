@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Union, overload
 
@@ -185,7 +185,7 @@ class Preprocessed:
     polarity: Polarity
     stroke_width_px: float
     ink_bbox: tuple[float, float, float, float]
-    input_size: tuple[int, int] = field(default=(0, 0))
+    input_size: tuple[int, int]
 
 
 # ------------------------------------------------------------------------------------------
@@ -290,14 +290,6 @@ class _Decoded:
     name: str
 
 
-def _describe(source: ImageSource) -> str:
-    if isinstance(source, (str, os.PathLike)):
-        return repr(os.fspath(source))
-    if isinstance(source, np.ndarray):
-        return f"array of shape {source.shape}"
-    return "image"
-
-
 def _check_size(w: int, h: int, name: str, settings: PreprocessSettings) -> None:
     if w * h > settings.max_pixels:
         raise ImageTooLargeError(
@@ -376,7 +368,7 @@ def _decode_pil(im: Image.Image, name: str, settings: PreprocessSettings, work_s
     try:
         im.load()
         colour, alpha, full = _pil_planes(im)
-    except (OSError, SyntaxError, ValueError, EOFError, MemoryError) as exc:
+    except (OSError, SyntaxError, ValueError, EOFError) as exc:
         text = str(exc) or type(exc).__name__
         raise NotAnImageError(f"{name} cannot be decoded (truncated or corrupt image: {text})") from None
     # (after load: Pillow's PNG reader would otherwise load, and swallow errors, inside getexif)
@@ -733,8 +725,8 @@ def _find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> _Ink:
         is_light = light > dark
     if not is_light:
         r = -r
-    # The ink's strength above the paper (ink = high).
-    # Again without the ink found so far (bold digits cover much of the median's window).
+    # The paper's level again, without the ink found so far (bold digits cover much of the
+    # median's window); then the ink's strength above it (ink = high).
     f = small if is_light else 1.0 - small
     paper = f - r
     found = r > max(0.5 * float(r.max()), 0.5 * s.min_contrast)

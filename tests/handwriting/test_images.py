@@ -654,6 +654,39 @@ def test_too_many_pieces_is_not_a_number():
 
 
 # ------------------------------------------------------------------------------------------
+# With the shipped model: the predicted pen path follows the written digit
+# ------------------------------------------------------------------------------------------
+
+SHIPPED_MODEL = Path(os.environ.get("HANDWRITE_TEST_MODEL", REPO / "handwriting" / "weights" / "default.pt"))
+
+
+@pytest.mark.skipif(not SHIPPED_MODEL.exists(), reason="the trained model has not shipped yet")
+def test_predicted_path_follows_a_big_rotated_digit():
+    from handwriting.evaluate import paper_measure
+    from handwriting.models import load_model
+
+    model = load_model(SHIPPED_MODEL)
+    batch, truths, transforms = [], [], []
+    for digit in range(10):
+        path = digit_path(digit, 500 + digit, size=600, height=400, angle_deg=(-1) ** digit * 4.0)
+        x, A = I.preprocess(draw(path, (600, 600), 20), return_transform=True)
+        batch.append(x)
+        truths.append(path)
+        transforms.append(A)
+    pred = model.predict_trajectories(np.stack(batch))  # (10, 301, 2) network pixels
+    errs = []
+    for traj, path, A in zip(pred, truths, transforms):
+        on_image = I.map_points(A, traj)
+        errs.append(float(paper_measure(on_image, path)) / A[0, 0])  # DTW, in network pixels
+    # the same digits as the synthetic renderer draws them, straight into the network frame
+    native = np.stack([D.render_trajectory(to_network(A, p)) for A, p in zip(transforms, truths)])
+    native_errs = [float(paper_measure(t, to_network(A, p)))
+                   for t, A, p in zip(model.predict_trajectories(native), transforms, truths)]
+    assert max(errs) < 1.0 and np.mean(errs) < 0.6, errs
+    assert np.mean(errs) < 1.3 * np.mean(native_errs) + 0.1, (errs, native_errs)
+
+
+# ------------------------------------------------------------------------------------------
 # Package surface and examples
 # ------------------------------------------------------------------------------------------
 
