@@ -1,11 +1,16 @@
 """Reading any image a person makes and preprocessing it into the network's 40 x 40 input.
 
-Pipeline (:func:`preprocess`)::
+Pipeline (:func:`preprocess`; :func:`preprocess_digits` does it for each digit of a number)::
 
-    file or array ──read──▶ grey (H, W) ──downscale──▶ work image (max side ``work_size``)
-        ──polarity, background, threshold, specks──▶ ink (ink = high)
-        ──stroke width, bounding box──▶ scale + centre ──▶ supersampled canvas
+    file or array ──read──▶ grey (H, W) ──halve / upsample──▶ work image (max side ``work_size``)
+        ──polarity, paper level (median), threshold, specks──▶ ink (ink = high)
+        ──stroke width, pen-path box──▶ scale + centre ──▶ supersampled canvas
         ──re-stroke along the medial axis (or keep the stroke)──▶ (40, 40) float32, white on black
+
+Polarity: the paper is what a large median filter sees; the ink is what stands out from it,
+darker (dark on light) or lighter (light on dark); when both stand out alike, the page's border
+decides. The paper level is estimated twice, the second time with the ink found the first time
+left out, so uneven light, paper texture and bold strokes do not count as ink.
 
 Conventions (CONTRACT.md): x = column (right), y = row (down), origin at the top-left corner;
 pixel (row r, col c) has its centre at (c + 0.5, r + 0.5). Every affine here maps such
@@ -91,7 +96,8 @@ class PreprocessSettings:
         wider than this is scaled down to fit, keeping its aspect ratio.
     stroke_width_px : float or None
         Stroke width of the output in network pixels (the synthetic digits: 2 px, ink within
-        1 px of the path). None keeps the input's own stroke, scaled with the digit.
+        1 px of the path), measured as ink per unit length of path (within about 5 %). None
+        keeps the input's own stroke, scaled with the digit.
     antialias : bool
         True: soft, area-sampled stroke edges. False: binary pixels (ink where the pixel is at
         least half covered), like the synthetic renderer's hard raster.
@@ -836,7 +842,9 @@ def _canvas(ink: _Ink, s: PreprocessSettings, scale: float, cx: float, cy: float
     return cv2.warpAffine(crop, M, (C, C), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
 
-_RIDGE_OFFSET = 0.3  # calibrated: mean ink per unit path length = stroke_width_px (+- 5 %)
+# Calibrated on digits of 100 - 1200 px drawn with pens of 0.5 - 15 % of their height: with it,
+# the output's ink per unit path length is stroke_width_px (2.05 px for 2 px, spread +- 7 %).
+_RIDGE_OFFSET = 0.3
 
 
 def _restroke(canvas_mask: np.ndarray, radius: float) -> np.ndarray:
@@ -847,7 +855,8 @@ def _restroke(canvas_mask: np.ndarray, radius: float) -> np.ndarray:
     dt = cv2.distanceTransform(canvas_mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
     ridge, _ = _ridge(dt)
     dist = cv2.distanceTransform((~ridge).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
-    # The ridge is about one canvas pixel thick: its pixel centres sit ~0.5 px inside its edge.
+    # Coverage falls from 1 to 0 over one canvas pixel at ``radius`` from the ridge (which is
+    # itself one to two pixels thick, hence the calibrated offset).
     return np.clip(radius + _RIDGE_OFFSET - dist, 0.0, 1.0).astype(np.float32)
 
 
