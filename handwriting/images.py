@@ -96,7 +96,7 @@ class PreprocessSettings:
         wider than this is scaled down to fit, keeping its aspect ratio.
     stroke_width_px : float or None
         Stroke width of the output in network pixels (the synthetic digits: 2 px, ink within
-        1 px of the path), measured as ink per unit length of path (within about 5 %). None
+        1 px of the path), measured as ink per unit length of path (within about 10 %). None
         keeps the input's own stroke, scaled with the digit.
     antialias : bool
         True: soft, area-sampled stroke edges. False: binary pixels (ink where the pixel is at
@@ -843,7 +843,8 @@ def _canvas(ink: _Ink, s: PreprocessSettings, scale: float, cx: float, cy: float
 
 
 # Calibrated on digits of 100 - 1200 px drawn with pens of 0.5 - 15 % of their height: with it,
-# the output's ink per unit path length is stroke_width_px (2.05 px for 2 px, spread +- 7 %).
+# the output's ink per unit path length is stroke_width_px (2.04 px on average for 2 px over
+# 30 digits, each between 1.86 and 2.26).
 _RIDGE_OFFSET = 0.3
 
 
