@@ -24,6 +24,7 @@ axis (5 constraints; the iiwa and the Panda keep 2 redundant degrees of freedom,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from pydrake.multibody.inverse_kinematics import InverseKinematics
@@ -58,6 +59,9 @@ class IKSettings:
         Weight of the cost toward the previous solution (per rad^2).
     max_step_rad : float
         A joint step larger than this between consecutive waypoints counts as a branch jump.
+    method : str
+        ``"tracker"`` (default): the Newton tracker, SNOPT where it fails; ``"snopt"``: Drake's
+        InverseKinematics at every waypoint (then the tracker's Newton steps polish it).
     """
 
     tol_m: float = 1e-8
@@ -67,6 +71,11 @@ class IKSettings:
     snopt_tol_m: float = 1e-6
     cost_weight: float = 1.0
     max_step_rad: float = 0.35
+    method: Literal["tracker", "snopt"] = "tracker"
+
+    def __post_init__(self) -> None:
+        if self.method not in ("tracker", "snopt"):
+            raise InvalidPathError(f"unknown IK method {self.method!r} (choose from tracker, snopt)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,9 +261,10 @@ class JointPathSolver:
         """Joints for one waypoint; returns (q, residual (6,) of tip and top by Drake FK, fallback used)."""
         s = self.settings
         target = self._targets(p, normal)
-        q, e, ok = self._newton(guess, target, s.max_iter)
-        if ok and np.abs(q - q_prev).max() <= s.max_step_rad:
-            return q, e, False
+        if s.method == "tracker":
+            q, e, ok = self._newton(guess, target, s.max_iter)
+            if ok and np.abs(q - q_prev).max() <= s.max_step_rad:
+                return q, e, False
         q_sn, success = self._snopt_solve(target, q_prev)
         q, e, ok = self._newton(np.clip(q_sn, self._lo, self._hi), target, s.max_iter)
         err = float(np.linalg.norm(e[:3]))

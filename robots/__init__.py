@@ -1,0 +1,5 @@
+"""What the arms are and how they behave: URDF models (``robots/models``), the registry of robot
+settings (:mod:`robots.registry`), the scene of arm, pen, table and paper (:mod:`robots.scene`).
+
+Imports nothing from :mod:`planners` or :mod:`handwriting`.
+"""

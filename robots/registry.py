@@ -361,16 +361,18 @@ def robot_names() -> list[str]:
 
 
 @lru_cache(maxsize=None)
+def _spec(name: str) -> RobotSpec:
+    return _FACTORIES[name]()
+
+
 def get_robot(name: str) -> RobotSpec:
-    """The :class:`RobotSpec` of robot ``name``.
+    """The :class:`RobotSpec` of robot ``name`` (one shared, immutable instance per name).
 
     Raises
     ------
     UnknownRobotError
         ``name`` is not a known robot (exit code 2); the message lists the valid names.
     """
-    try:
-        factory = _FACTORIES[name]
-    except (KeyError, TypeError):
-        raise UnknownRobotError(str(name), robot_names()) from None
-    return factory()
+    if not isinstance(name, str) or name not in _FACTORIES:
+        raise UnknownRobotError(str(name), robot_names())
+    return _spec(name)

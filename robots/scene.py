@@ -83,10 +83,11 @@ class Scene:
     Attributes
     ----------
     spec : RobotSpec
-    builder : DiagramBuilder
-        The builder the plant and scene graph were added to (not yet built).
+    builder : DiagramBuilder or None
+        The builder the plant and scene graph were added to (not yet built); None for a bare
+        plant (``with_scene_graph=False``).
     plant : MultibodyPlant
-    scene_graph : SceneGraph
+    scene_graph : SceneGraph or None
     arm : ModelInstanceIndex
         The arm's model instance (the pen body belongs to it; positions = the arm's joints).
     flange_frame, pen_tip_frame : Frame
@@ -105,9 +106,9 @@ class Scene:
     """
 
     spec: RobotSpec
-    builder: DiagramBuilder
+    builder: DiagramBuilder | None
     plant: MultibodyPlant
-    scene_graph: SceneGraph
+    scene_graph: SceneGraph | None
     arm: ModelInstanceIndex
     flange_frame: Frame
     pen_tip_frame: Frame
@@ -207,6 +208,7 @@ def build_scene(
     with_table: bool = True,
     with_contact: bool = True,
     contact: ContactSettings | None = None,
+    with_scene_graph: bool = True,
     finalize: bool = True,
 ) -> Scene:
     """Build the arm (base welded), the pen on its flange and optionally the table and paper.
@@ -225,6 +227,9 @@ def build_scene(
         Give the pen tip its contact sphere (collision geometry).
     contact : ContactSettings, optional
         Contact material and paper margin (defaults: :class:`ContactSettings`).
+    with_scene_graph : bool
+        False: a bare plant without geometry (no builder, no scene graph), e.g. the
+        controller's model of arm + pen; ``builder`` must then be None.
     finalize : bool
         Finalize the plant (point contact model is set before).
 
@@ -233,9 +238,15 @@ def build_scene(
     Scene
     """
     contact = contact or ContactSettings()
-    builder = builder or DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-    parser = Parser(plant, scene_graph)
+    if with_scene_graph:
+        builder = builder or DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
+        parser = Parser(plant, scene_graph)
+    else:
+        if builder is not None:
+            raise ValueError("a bare plant (with_scene_graph=False) is not added to a builder")
+        plant, scene_graph = MultibodyPlant(time_step), None
+        parser = Parser(plant)
     parser.SetAutoRenaming(True)
     arm = parser.AddModels(str(spec.urdf))[0]
     X_WB = RigidTransform(RollPitchYaw(*spec.base_rpy), np.asarray(spec.base_xyz, float))
@@ -245,7 +256,8 @@ def build_scene(
     table_body, paper_geometry = (None, None)
     if with_table:
         table_body, paper_geometry = _add_table(plant, spec, contact)
-    _filter_collisions(plant, scene_graph, arm, pen_body, table_body, paper_geometry)
+    if scene_graph is not None:
+        _filter_collisions(plant, scene_graph, arm, pen_body, table_body, paper_geometry)
     plant.set_contact_model(ContactModel.kPoint)
     if finalize:
         plant.Finalize()

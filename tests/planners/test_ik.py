@@ -102,6 +102,18 @@ def test_snopt_fallback_alone_is_accurate():
     assert jp.max_joint_step_rad < 0.05
 
 
+def test_snopt_at_every_waypoint_then_polished(planner_for, make_random_plan):
+    spec = get_robot("panda")
+    plan = make_random_plan(planner_for("panda"), np.random.default_rng(21))
+    jp = JointPathSolver(spec, IKSettings(method="snopt")).solve(plan)
+    assert jp.n_fallback == plan.n_waypoints
+    tips, _ = independent_fk("panda", jp.q)
+    assert np.linalg.norm(tips - plan.points, axis=1).max() < 1e-7
+    assert jp.max_joint_step_rad < 0.03
+    with pytest.raises(InvalidPathError):
+        IKSettings(method="ipopt")
+
+
 def test_tracker_and_fallback_agree(planner_for):
     spec = get_robot("iiwa")
     planner = planner_for("iiwa")

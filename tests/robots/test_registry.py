@@ -25,7 +25,7 @@ def test_names():
     assert robot_names() == ["iiwa", "panda", "ur5e"]
 
 
-@pytest.mark.parametrize("bad", ["kuka", "", "IIWA", None, 3])
+@pytest.mark.parametrize("bad", ["kuka", "", "IIWA", None, 3, ["iiwa"]])
 def test_unknown_robot_is_a_typed_error_listing_the_choices(bad):
     with pytest.raises(UnknownRobotError) as err:
         get_robot(bad)

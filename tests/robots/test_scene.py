@@ -76,6 +76,23 @@ def test_contact_material_on_tip_and_paper():
     assert inspector.GetShape(scene.tip_geometry).radius() == pytest.approx(get_robot("panda").pen.tip_radius_m)
 
 
+def test_bare_plant_for_a_controller():
+    """Arm + pen without geometry: the same dynamics as the simulated arm, e.g. for inverse dynamics."""
+    spec = get_robot("iiwa")
+    bare = build_scene(spec, time_step=1e-3, with_scene_graph=False, with_table=False)
+    full = build_scene(spec, time_step=1e-3)
+    assert bare.scene_graph is None and bare.builder is None and bare.tip_geometry is None
+    assert bare.plant.num_positions() == full.plant.num_positions() == 7
+    dynamics = []
+    for scene in (bare, full):
+        ctx = scene.plant.CreateDefaultContext()
+        scene.plant.SetPositions(ctx, scene.arm, spec.q_home)
+        dynamics.append((scene.plant.CalcMassMatrix(ctx), scene.plant.CalcGravityGeneralizedForces(ctx)))
+    np.testing.assert_allclose(dynamics[0][0], dynamics[1][0], rtol=1e-12)
+    np.testing.assert_allclose(dynamics[0][1], dynamics[1][1], rtol=1e-12)
+    assert np.abs(dynamics[0][1]).max() > 10.0  # gravity loads the shoulder (N m)
+
+
 def test_scene_without_table_or_contact():
     scene = build_scene(get_robot("ur5e"), with_table=False, with_contact=False)
     assert scene.table_body is None and scene.paper_geometry is None and scene.tip_geometry is None
