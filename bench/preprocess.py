@@ -2,7 +2,7 @@
 
     python bench/preprocess.py [--repeat N]
 
-Arrays measure the preprocessing itself; files add reading and decoding (a big JPEG is decoded
+Prints the median, 90th percentile and minimum per case. Arrays measure the preprocessing itself; files add reading and decoding (a big JPEG is decoded
 at reduced scale). The goal: well under 5 ms for a photo-sized array, since one image's
 inference including preprocessing must take at most 10 ms.
 """
@@ -43,7 +43,7 @@ def digit_photo(h: int, w: int, seed: int = 0) -> np.ndarray:
     return (rgb * 255).astype(np.uint8)
 
 
-def median_ms(fn, repeat: int) -> tuple[float, float]:
+def median_ms(fn, repeat: int) -> tuple[float, float, float]:
     fn()  # warm-up
     times = []
     for _ in range(repeat):
@@ -51,7 +51,7 @@ def median_ms(fn, repeat: int) -> tuple[float, float]:
         fn()
         times.append(time.perf_counter() - t0)
     a = np.array(times) * 1e3
-    return float(np.median(a)), float(np.quantile(a, 0.9))
+    return float(np.median(a)), float(np.quantile(a, 0.9)), float(a.min())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -82,9 +82,10 @@ def main(argv: list[str] | None = None) -> int:
         for name, p in files.items():
             rows.append((name, *median_ms(lambda p=p: I.preprocess(p), max(10, args.repeat // 4))))
     width = max(len(r[0]) for r in rows)
-    print(f"{'case'.ljust(width)}  median ms    p90 ms")
-    for name, med, p90 in rows:
-        print(f"{name.ljust(width)}  {med:9.2f}  {p90:8.2f}")
+    print(f"{'case'.ljust(width)}  median ms    p90 ms    min ms")
+    for name, med, p90, best in rows:
+        print(f"{name.ljust(width)}  {med:9.2f}  {p90:8.2f}  {best:8.2f}")
+    print("(min: the least-disturbed run; on a shared machine the median includes other work)")
     return 0
 
 
