@@ -57,8 +57,9 @@ class IKSettings:
         Half-width of the SNOPT position boxes.
     cost_weight : float
         Weight of the cost toward the previous solution (per rad^2).
-    max_step_rad : float
-        A joint step larger than this between consecutive waypoints counts as a branch jump.
+    max_step_rad, step_rad_per_m : float
+        A joint step larger than ``max_step_rad + step_rad_per_m * d`` between consecutive
+        waypoints ``d`` m apart counts as a branch jump.
     method : str
         ``"tracker"`` (default): the Newton tracker, SNOPT where it fails; ``"snopt"``: Drake's
         InverseKinematics at every waypoint (then the tracker's Newton steps polish it).
@@ -71,6 +72,7 @@ class IKSettings:
     snopt_tol_m: float = 1e-6
     cost_weight: float = 1.0
     max_step_rad: float = 0.35
+    step_rad_per_m: float = 10.0
     method: Literal["tracker", "snopt"] = "tracker"
 
     def __post_init__(self) -> None:
@@ -257,13 +259,14 @@ class JointPathSolver:
         return q, float(np.linalg.norm(e[:3])), fb
 
     def _solve_one(self, p: np.ndarray, guess: np.ndarray, q_prev: np.ndarray, normal: np.ndarray,
-                   index: int) -> tuple[np.ndarray, np.ndarray, bool]:
+                   index: int, max_step: float | None = None) -> tuple[np.ndarray, np.ndarray, bool]:
         """Joints for one waypoint; returns (q, residual (6,) of tip and top by Drake FK, fallback used)."""
         s = self.settings
+        max_step = s.max_step_rad if max_step is None else max_step
         target = self._targets(p, normal)
         if s.method == "tracker":
             q, e, ok = self._newton(guess, target, s.max_iter)
-            if ok and np.abs(q - q_prev).max() <= s.max_step_rad:
+            if ok and np.abs(q - q_prev).max() <= max_step:
                 return q, e, False
         q_sn, success = self._snopt_solve(target, q_prev)
         q, e, ok = self._newton(np.clip(q_sn, self._lo, self._hi), target, s.max_iter)
@@ -276,7 +279,7 @@ class JointPathSolver:
                 index=index, position=(float(p[0]), float(p[1]), float(p[2])),
             )
         step = float(np.abs(q - q_prev).max())
-        if step > s.max_step_rad:
+        if step > max_step:
             raise UnreachableError(
                 f"waypoint {index} at ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m needs a joint jump of {step:.2f} rad "
                 f"from the previous waypoint ({self.spec.name} passes a singularity or a joint limit)",
@@ -318,10 +321,14 @@ class JointPathSolver:
         q_prev = q0.copy()
         q_prev2 = q0.copy()
         breaks = set(int(b) for b in plan.breaks)
+        p_prev = self.tip_positions(q0)[0]
+        s = self.settings
         for k in range(K):
             # Linear extrapolation along a piece; restart from the last solution at breaks.
             guess = q_prev + (q_prev - q_prev2) if (k >= 2 and (k - 1) not in breaks) else q_prev
-            q, e, fb = self._solve_one(plan.points[k], np.clip(guess, self._lo, self._hi), q_prev, normal, k)
+            max_step = s.max_step_rad + s.step_rad_per_m * float(np.linalg.norm(plan.points[k] - p_prev))
+            p_prev = plan.points[k]
+            q, e, fb = self._solve_one(plan.points[k], np.clip(guess, self._lo, self._hi), q_prev, normal, k, max_step)
             Q[k] = q
             resid[k] = e
             n_fb += fb

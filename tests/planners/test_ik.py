@@ -140,3 +140,26 @@ def test_single_point_plan(planner_for):
     jp = planner.solver.solve(PenPlan.from_points(np.array([planner.spec.home_tip])))
     assert jp.q.shape == (1, 7) and jp.max_joint_step_rad == 0.0
     np.testing.assert_allclose(jp.q[0], planner.spec.q_home, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", robot_names())
+def test_whole_writing_area_is_reachable_with_sparse_waypoints(planner_for, name):
+    """The four corners of the paper, on it and 3 cm above, visited 14-20 cm apart."""
+    planner = planner_for(name)
+    spec = planner.spec
+    c = np.asarray(spec.writing_area.centre)
+    w, h = spec.writing_area.size_m
+    pts = [spec.home_tip] + [c + [sx * h / 2, sy * w / 2, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, 0.03)]
+    jp = planner.solver.solve(PenPlan.from_points(np.array(pts)))
+    tips, _ = independent_fk(name, jp.q)
+    assert np.linalg.norm(tips - np.array(pts), axis=1).max() < 1e-6
+
+
+def test_a_joint_jump_is_refused():
+    """A step above the branch-jump bound is an error naming the waypoint (here the bound is tiny)."""
+    spec = get_robot("iiwa")
+    solver = JointPathSolver(spec, IKSettings(max_step_rad=1e-4, step_rad_per_m=0.0))
+    pts = np.array([spec.home_tip, spec.home_tip + [0.01, 0.0, 0.0]])
+    with pytest.raises(UnreachableError) as err:
+        solver.solve(PenPlan.from_points(pts))
+    assert err.value.index == 1 and "joint jump" in str(err.value)
