@@ -1,0 +1,121 @@
+"""Benchmark of the writing simulation: speed (real-time rate) and how well each robot writes.
+
+    python bench/simulate.py [--robots iiwa,panda,ur5e] [--digits 0-9] [--repeats 1]
+                             [--tip-speed M_S] [--height-mm MM] [--kp KP]
+
+For each robot: the one-off setup (planner, simulation diagram) once, then for each digit
+(the s-MNIST generator's 301-sample pen paths, seed 0) a plan and ``repeats`` simulations.
+Per digit it prints the trajectory duration, the simulation's wall and CPU time of the physics,
+the real-time rate (simulated time / wall time of the physics; and the same on CPU time, which
+other jobs on the machine do not inflate), the post-processing time (commands + forward
+kinematics) and the measure time (ink DTW), then the tracking figures of
+:func:`robots.simulate.measure`; per robot the medians and the worst values. The acceptance
+thresholds of the issue (tip error 0.5 mm rms / 2 mm max, contact >= 99 % of pen-down time and
+<= 0.1 % of pen-up time, every stroke drawn, ink DTW <= 0.5 mm) are checked at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+
+from handwriting.digits import digit_trajectory  # noqa: E402
+from planners.planner import Planner  # noqa: E402
+from robots.registry import get_robot, robot_names  # noqa: E402
+from robots.simulate import SimSettings, Simulator, measure  # noqa: E402
+
+
+def _digits(text: str) -> list[int]:
+    if "-" in text:
+        a, b = text.split("-")
+        return list(range(int(a), int(b) + 1))
+    return [int(x) for x in text.split(",")]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robots", default=",".join(robot_names()))
+    ap.add_argument("--digits", default="0-9")
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--tip-speed", type=float, default=None, help="pen-tip speed limit (m/s), default none")
+    ap.add_argument("--height-mm", type=float, default=None, help="digit height (default: each robot's)")
+    ap.add_argument("--kp", type=float, default=None, help="controller kp (kd = 2 sqrt(kp))")
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(0)
+    paths = {d: digit_trajectory(d, rng) for d in range(10)}
+    digits = _digits(args.digits)
+    settings = SimSettings() if args.kp is None else SimSettings(kp=args.kp, kd=2.0 * math.sqrt(args.kp))
+    height = None if args.height_mm is None else args.height_mm / 1000.0
+    failures: list[str] = []
+    for name in args.robots.split(","):
+        spec = get_robot(name)
+        t0 = time.perf_counter()
+        planner = Planner(spec)
+        t1 = time.perf_counter()
+        sim = Simulator(spec, settings)
+        print(f"\n{name}: planner setup {t1 - t0:.3f} s, simulator setup {sim.setup_time_s:.3f} s "
+              f"(kp {settings.kp:.3g}, kd {settings.kd:.3g}, depth {settings.pen_down_depth_m * 1e3:.2f} mm)")
+        print("digit  dur_s  wall_s  cpu_s  rt_wall  rt_cpu  post_s  meas_s | joint_rms  tip_rms  tip_max  "
+              "ink_dtw  down     up       strokes  F_mean  F_max")
+        rows = []
+        for d in digits:
+            plan = planner.plan([paths[d]], height_m=height, tip_speed_limit=args.tip_speed)
+            traj = plan.trajectory
+            walls, cpus = [], []
+            for _ in range(args.repeats):
+                res = sim.run(traj)
+                walls.append(res.wall_time_s)
+                cpus.append(res.cpu_time_s)
+            wall = statistics.median(walls)
+            cpu = max(statistics.median(cpus), 1e-9)
+            tm = time.perf_counter()
+            m = measure(res, None, spec)
+            t_meas = time.perf_counter() - tm
+            sim_t = float(res.times[-1])
+            rows.append((d, traj.duration, wall, cpu, sim_t / wall, sim_t / cpu, res.post_time_s, t_meas, m))
+            print(f"{d:5d}  {traj.duration:5.2f}  {wall:6.3f}  {cpu:5.3f}  {sim_t / wall:6.2f}x  {sim_t / cpu:5.2f}x  "
+                  f"{res.post_time_s:6.3f}  {t_meas:6.3f} | {m.joint_rms_rad:9.2e}  {m.tip_rms_mm:7.4f}  "
+                  f"{m.tip_max_mm:7.4f}  {m.ink_dtw_mm:7.4f}  {m.down_contact_fraction:.5f}  "
+                  f"{m.up_contact_fraction:.5f}  {m.strokes_drawn}/{m.strokes_planned}      "
+                  f"{m.mean_force_n:6.2f}  {m.max_force_n:5.2f}")
+            bad = []
+            if not (m.tip_rms_mm <= 0.5 and m.tip_max_mm <= 2.0):
+                bad.append("tip error")
+            if not (m.down_contact_fraction >= 0.99 and m.up_contact_fraction <= 0.001):
+                bad.append("contact")
+            if m.strokes_drawn != m.strokes_planned:
+                bad.append("strokes")
+            if not m.ink_dtw_mm <= 0.5:
+                bad.append("ink dtw")
+            if bad:
+                failures.append(f"{name} digit {d}: {', '.join(bad)}")
+        ms = [r[-1] for r in rows]
+        med = statistics.median
+        print(f"median: duration {med(r[1] for r in rows):.2f} s, real-time rate {med(r[4] for r in rows):.2f}x wall "
+              f"({med(r[5] for r in rows):.2f}x CPU), post {med(r[6] for r in rows):.3f} s, "
+              f"measure {med(r[7] for r in rows):.3f} s")
+        print(f"worst:  real-time rate {min(r[4] for r in rows):.2f}x wall ({min(r[5] for r in rows):.2f}x CPU), "
+              f"tip rms {max(m.tip_rms_mm for m in ms):.4f} mm, tip max {max(m.tip_max_mm for m in ms):.4f} mm, "
+              f"ink DTW {max(m.ink_dtw_mm for m in ms):.4f} mm, down contact {min(m.down_contact_fraction for m in ms):.5f}, "
+              f"up contact {max(m.up_contact_fraction for m in ms):.5f}, joint max {max(m.joint_max_rad for m in ms):.2e} rad")
+    print()
+    if failures:
+        print("FAILED the issue's thresholds:\n  " + "\n  ".join(failures))
+        return 1
+    print("all runs within the issue's thresholds (tip 0.5 mm rms / 2 mm max, contact >= 99 % down / <= 0.1 % up, "
+          "every stroke drawn, ink DTW <= 0.5 mm)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,968 @@
+"""Simulated writing: the arm tracks a joint trajectory and the pen touches the paper.
+
+The Drake diagram (built once per robot and settings by :class:`Simulator`, reused by every run)::
+
+    TrajectorySource [q; qd]_cmd ──▶┐
+    TrajectorySource qdd_cmd ──────▶ InverseDynamicsController ──τ──▶ MultibodyPlant (discrete, 1 ms)
+                        ┌───────────▶ (control plant: arm + pen)       arm + pen + table + paper
+                        └──────────────────────── state ◀──────────────┘   point contact tip/paper
+
+* Plant: discrete :class:`~pydrake.multibody.plant.MultibodyPlant` from
+  :func:`robots.scene.build_scene` (arm welded on the table, pen on the flange, paper on the
+  table; the only unfiltered collision pair is the pen-tip sphere against the paper; compliant
+  point contact, Coulomb friction). One joint actuator per arm joint, no effort limits.
+* Controller: :class:`~pydrake.systems.controllers.InverseDynamicsController` on a separate
+  control plant (the same arm and pen, no table, no contact), with reference acceleration:
+  ``tau = M(q) (qdd_cmd + kp (q_cmd - q) + kd (qd_cmd - qd)) + C(q, qd) qd - tau_g(q)``.
+  Gravity and Coriolis terms are compensated exactly, so each joint's error obeys
+  ``e'' + kd e' + kp e = (contact disturbance)``. See :class:`SimSettings` for the gains.
+* Pen-down depth. The planner plans the tip *on* the paper. The simulator commands the pen
+  ``pen_down_depth_m`` *into* the paper while the plan has the pen down, so that contact, not
+  a flag, decides where ink lands: ``q_cmd = q_plan + depth * r(t) * u(q_plan)``, where
+  ``u = J^+ (-n, -n)`` moves both the tip and the pen's top (the flange) along ``-n`` (``J``:
+  stacked 6 x n translational Jacobian of the two points, Drake's
+  ``CalcJacobianTranslationalVelocity``; ``n``: paper normal), so the pen stays perpendicular,
+  and ``r(t)`` is a C2 ramp (quintic smoothstep over ``press_ramp_s``) that rises from 0 at
+  each planned pen-down event and falls back to 0 at the matching pen-up event. Because the
+  planned path comes to rest on the paper at every pen event, the tip touches the paper when
+  the plan says so, and lifts off when it says so, within a few milliseconds. The offset is
+  applied in joint space on the 1 ms grid (with its exact time derivatives for the velocity
+  and acceleration references); ``joints.csv`` / ``path.csv`` keep the on-paper plan. Joint
+  tracking errors are measured against the commanded (pressed) trajectory; tip errors against
+  the planned on-paper path, in the plane of the paper.
+* Ink: the tip's track (Drake forward kinematics of the simulated joints) while the normal
+  contact force (from the plant's contact results, every step) exceeds ``ink_force_n``.
+
+Everything is deterministic: the physics never reads the wall clock, and the same trajectory
+and settings give bit-identical results.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Callable, Protocol, Sequence
+
+import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.analysis import Simulator as DrakeSimulator
+from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.primitives import TrajectorySource, VectorLogSink
+from pydrake.trajectories import PiecewisePolynomial
+from scipy.interpolate import CubicSpline
+
+from robots.errors import SimulationError
+from robots.registry import RobotSpec, WritingArea
+from robots.scene import ContactSettings, Scene, build_scene
+
+__all__ = [
+    "SimSettings",
+    "SimResult",
+    "TrackingReport",
+    "Simulator",
+    "simulate",
+    "measure",
+    "paper_coordinates",
+    "resample_polyline",
+    "dtw_mean_distance",
+    "runs",
+    "discrete_references",
+    "press_profile",
+    "press_timing",
+    "get_simulator",
+]
+
+
+class TrajectoryLike(Protocol):
+    """What :func:`simulate` needs from a trajectory (``planners.trajectory.JointTrajectory``)."""
+
+    duration: float
+    joint_names: Sequence[str]
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def pen_down(self, t: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Settings of the writing simulation (SI units).
+
+    Attributes
+    ----------
+    time_step_s : float
+        Step of the discrete plant and of the controller (s).
+    contact : ContactSettings
+        Tip-paper contact (scene defaults): combined point stiffness 5e3 N/m (a soft felt
+        tip), Hunt-Crossley dissipation 20 s/m, friction 0.3 / 0.25.
+    kp : float
+        Position gain (1/s^2) of the inverse-dynamics controller. The controller multiplies
+        the gains by the mass matrix, so the same value suits every joint and every robot:
+        each joint's error obeys ``e'' + kd e' + kp e = M^-1 tau_contact``. 1e5 (natural
+        frequency 316 rad/s, 50 Hz) because the writing force's friction (about 0.5 N at the
+        tip) acts through the light wrists, whose stiffness is ``kp`` times their small
+        inertia: measured on a 40 mm "3", the in-plane tip error while drawing is 0.12 /
+        0.16 mm rms (panda / ur5e) at kp = 1e4 and 0.05 / 0.07 mm at 1e5. The sampled loop
+        is still well inside its stability region at 1 kHz: with ``kp dt^2 = 0.1`` and
+        ``kd dt = 0.63`` the poles of the one-step error map are real, at z = 0.82 and 0.45
+        (it goes unstable near ``kd dt = 2``).
+    kd : float
+        Velocity gain (1/s): ``2 sqrt(kp)``, critically damped error dynamics (the fastest
+        return without overshoot, so no overshoot into the paper when the pen presses).
+    pen_down_depth_m : float
+        How far below the paper surface the pen tip is commanded while the plan has it down
+        (m): 0.4 mm presses with about 1.9 N (the arm gives way by a few um), a light
+        handwriting force.
+    press_ramp_s : float
+        Duration of the smooth press-in at a pen-down event and of the release at a pen-up
+        event (s). Long enough that the release is slower than ``1 / dissipation`` (beyond
+        which Hunt-Crossley contact lets go at once), short enough for the ramp to pass the
+        ink threshold within one step of the event (see :meth:`Simulator.commands`).
+    ink_force_n : float
+        The tip inks, and counts as in contact, while the normal force exceeds this (N).
+    settle_s : float
+        Extra simulated time after the trajectory ends (the arm holds its last pose).
+    max_joint_error_rad : float
+        A joint tracking error beyond this means the run has diverged (SimulationError).
+    max_joint_speed_rad_s : float
+        A joint speed beyond this means the run has diverged (SimulationError).
+    """
+
+    time_step_s: float = 1.0e-3
+    contact: ContactSettings = field(default_factory=ContactSettings)
+    kp: float = 1.0e5
+    kd: float = 2.0 * math.sqrt(1.0e5)
+    pen_down_depth_m: float = 0.4e-3
+    press_ramp_s: float = 0.02
+    ink_force_n: float = 0.05
+    settle_s: float = 0.1
+    max_joint_error_rad: float = 0.2
+    max_joint_speed_rad_s: float = 20.0
+
+    def __post_init__(self) -> None:
+        positive = {
+            "time_step_s": self.time_step_s,
+            "kp": self.kp,
+            "kd": self.kd,
+            "press_ramp_s": self.press_ramp_s,
+            "ink_force_n": self.ink_force_n,
+            "max_joint_error_rad": self.max_joint_error_rad,
+            "max_joint_speed_rad_s": self.max_joint_speed_rad_s,
+        }
+        for name, value in positive.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"SimSettings.{name} must be a positive number, got {value!r}")
+        for name in ("pen_down_depth_m", "settle_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"SimSettings.{name} must be a non-negative number, got {value!r}")
+
+    def to_dict(self) -> dict:
+        c = self.contact
+        return {
+            "time_step_s": self.time_step_s,
+            "kp": self.kp,
+            "kd": self.kd,
+            "pen_down_depth_m": self.pen_down_depth_m,
+            "press_ramp_s": self.press_ramp_s,
+            "ink_force_n": self.ink_force_n,
+            "settle_s": self.settle_s,
+            "contact_stiffness_n_per_m": c.point_stiffness,
+            "contact_dissipation_s_per_m": c.hunt_crossley_dissipation,
+            "friction": list(c.friction),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """One simulated run, sampled at every step (S samples, ``times = k dt``).
+
+    Attributes
+    ----------
+    robot : str
+    joint_names : tuple[str, ...]
+    times : np.ndarray
+        (S,) s.
+    q : np.ndarray
+        (S, n) simulated joint positions (rad).
+    q_cmd : np.ndarray
+        (S, n) commanded positions (the plan plus the pen-down press, rad).
+    q_plan : np.ndarray
+        (S, n) planned positions (rad).
+    tip : np.ndarray
+        (S, 3) simulated pen-tip positions (m, world).
+    planned_tip : np.ndarray
+        (S, 3) planned pen-tip positions (m, world; on the paper while the pen is down).
+    contact_force : np.ndarray
+        (S,) normal contact force on the pen tip (N).
+    in_contact : np.ndarray
+        (S,) bool, ``contact_force > ink_force_n``.
+    pen_down : np.ndarray
+        (S,) bool, the plan's pen flag.
+    ink : list of np.ndarray
+        The ink strokes: the tip's track (M_i, 3) (m, world) over each run of contact.
+    ink_times : list of np.ndarray
+        (M_i,) times of the ink samples (s).
+    duration : float
+        Duration of the trajectory (s); the run lasts ``duration + settle_s``.
+    wall_time_s : float
+        Wall time of the physics (Drake's ``AdvanceTo``), s.
+    real_time_rate : float
+        Simulated time / ``wall_time_s``.
+    cpu_time_s : float
+        CPU time of the physics (the process's), which other jobs on the machine do not
+        inflate.
+    post_time_s : float
+        Wall time of preparing the commands and of the forward kinematics after the run.
+    settings : SimSettings
+    v : np.ndarray or None
+        (S, n) joint velocities (rad/s), with ``record=True``.
+    tau : np.ndarray or None
+        (S, n) controller torques (N m) applied over the step that starts at each sample,
+        with ``record=True``.
+    """
+
+    robot: str
+    joint_names: tuple[str, ...]
+    times: np.ndarray
+    q: np.ndarray
+    q_cmd: np.ndarray
+    q_plan: np.ndarray
+    tip: np.ndarray
+    planned_tip: np.ndarray
+    contact_force: np.ndarray
+    in_contact: np.ndarray
+    pen_down: np.ndarray
+    ink: list[np.ndarray]
+    ink_times: list[np.ndarray]
+    duration: float
+    wall_time_s: float
+    real_time_rate: float
+    cpu_time_s: float
+    post_time_s: float
+    settings: SimSettings
+    v: np.ndarray | None = None
+    tau: np.ndarray | None = None
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.times)
+
+    @property
+    def strokes_planned(self) -> int:
+        """Number of pen-down runs of the plan."""
+        return len(runs(self.pen_down))
+
+    @property
+    def strokes_drawn(self) -> int:
+        """Number of separate ink strokes (runs of contact)."""
+        return len(self.ink)
+
+
+@dataclass(frozen=True)
+class TrackingReport:
+    """How well one simulated run wrote what was planned.
+
+    Attributes
+    ----------
+    joint_rms_rad, joint_max_rad : float
+        RMS over all samples and joints, and largest absolute value, of ``q - q_cmd``.
+    tip_rms_mm, tip_max_mm : float
+        Tip error while drawing: distance in the plane of the paper between the simulated and
+        the planned on-paper tip at the same time, over the samples where the plan has the pen
+        down (mm). The commanded pen-down depth is normal to the paper and not an error.
+    tip_depth_mm : float
+        Mean depth of the tip below the paper surface while in contact (mm).
+    ink_dtw_mm : float
+        DTW between the ink and the planned pen path in the paper plane (mm); see
+        :func:`measure`.
+    down_contact_fraction, up_contact_fraction : float
+        Fraction of the pen-down (pen-up) time during which the tip is in contact.
+    strokes_planned, strokes_drawn : int
+        Pen-down runs of the plan; separate ink strokes (runs of contact).
+    stroke_contact_fractions : tuple[float, ...]
+        For each planned stroke, the fraction of its time in contact.
+    max_force_n, mean_force_n : float
+        Largest normal force, and mean force while in contact (N).
+    real_time_rate : float
+        Simulated time / wall time of the physics.
+    """
+
+    joint_rms_rad: float
+    joint_max_rad: float
+    tip_rms_mm: float
+    tip_max_mm: float
+    tip_depth_mm: float
+    ink_dtw_mm: float
+    down_contact_fraction: float
+    up_contact_fraction: float
+    strokes_planned: int
+    strokes_drawn: int
+    stroke_contact_fractions: tuple[float, ...]
+    max_force_n: float
+    mean_force_n: float
+    real_time_rate: float
+
+    def to_dict(self) -> dict:
+        """CONTRACT's ``tracking`` and ``pen`` entries of ``report.json`` (plus a few more keys)."""
+        return {
+            "tracking": {
+                "joint_rms_rad": self.joint_rms_rad,
+                "joint_max_rad": self.joint_max_rad,
+                "tip_rms_mm": self.tip_rms_mm,
+                "tip_max_mm": self.tip_max_mm,
+                "ink_dtw_mm": self.ink_dtw_mm,
+                "tip_depth_mm": self.tip_depth_mm,
+                "real_time_rate": self.real_time_rate,
+            },
+            "pen": {
+                "strokes_planned": self.strokes_planned,
+                "strokes_drawn": self.strokes_drawn,
+                "down_contact_fraction": self.down_contact_fraction,
+                "up_contact_fraction": self.up_contact_fraction,
+                "stroke_contact_fractions": list(self.stroke_contact_fractions),
+                "max_force_n": self.max_force_n,
+                "mean_force_n": self.mean_force_n,
+            },
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Small array helpers
+# --------------------------------------------------------------------------------------------
+
+
+def runs(flags: np.ndarray) -> list[tuple[int, int]]:
+    """Index ranges ``[start, end)`` of the runs of True in a (S,) bool array."""
+    f = np.asarray(flags, bool).astype(np.int8)
+    d = np.diff(np.r_[0, f, 0])
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+
+
+def _smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quintic smoothstep clipped to [0, 1] and its first two derivatives (per unit x)."""
+    x = np.clip(x, 0.0, 1.0)
+    s = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+    ds = 30.0 * x * x * (1.0 - x) ** 2
+    dds = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
+    return s, ds, dds
+
+
+def press_profile(t: np.ndarray, start: float, end: float, ramp_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The press ramp ``r(t)`` of one pen-down interval and its derivatives (1, 1/s, 1/s^2).
+
+    ``r = S((t - start) / ramp) * S((end - t) / ramp)`` with the quintic smoothstep ``S``:
+    0 at ``start`` and ``end``, 1 in between once the ramps are done (less for intervals
+    shorter than two ramps), C2 everywhere.
+    """
+    a, da, dda = _smoothstep((t - start) / ramp_s)
+    b, db, ddb = _smoothstep((end - t) / ramp_s)
+    da, dda = da / ramp_s, dda / ramp_s**2
+    db, ddb = -db / ramp_s, ddb / ramp_s**2
+    return a * b, da * b + a * db, dda * b + 2.0 * da * db + a * ddb
+
+
+def discrete_references(q: np.ndarray, v0: np.ndarray, a_last: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration references (S, n) that the discrete plant follows exactly.
+
+    Drake's discrete plant advances ``v+ = v + dt vdot``, ``q+ = q + dt v+`` (semi-implicit
+    Euler) and the controller's torque is held over the step. With the analytic velocity and
+    acceleration as references the arm runs about half a step behind the plan, a lag of
+    ``dt |qdd| / omega`` (20 um at 4 m/s^2 of tip deceleration, enough to delay a touchdown).
+    The references that the update reproduces exactly (without disturbances) are the
+    differences of the commanded positions at the control rate:
+    ``v_k = (q_k - q_{k-1}) / dt`` and ``a_k = (q_{k+1} - 2 q_k + q_{k-1}) / dt^2``.
+
+    Parameters
+    ----------
+    q : np.ndarray
+        (S, n) commanded positions at ``k dt``.
+    v0 : np.ndarray
+        (n,) velocity at the first sample (the plan's; at rest for a planned trajectory).
+    a_last : np.ndarray
+        (n,) acceleration at the last sample (the plan's).
+    dt : float
+        Control period (s).
+
+    Returns
+    -------
+    v, a : np.ndarray
+        (S, n) each.
+    """
+    q = np.asarray(q, float)
+    v = np.empty_like(q)
+    a = np.empty_like(q)
+    v[0] = v0
+    a[-1] = a_last
+    if len(q) >= 2:
+        v[1:] = np.diff(q, axis=0) / dt
+        a[:-1] = (v[1:] - v[:-1]) / dt
+    return v, a
+
+
+def press_timing(h: np.ndarray, depth: float, ramp_s: float, x_target: float, x_quiet: float, dt: float) -> float:
+    """How long before a pen-down event the press ramp starts (or after a pen-up event it ends).
+
+    Parameters
+    ----------
+    h : np.ndarray
+        (J,) planned tip heights above the paper (m) at the pen-up samples next to the event,
+        nearest first (``j`` steps away for ``h[j - 1]``).
+    depth : float
+        Full press depth (m).
+    ramp_s : float
+        Duration of the ramp (s).
+    x_target : float
+        Commanded penetration wanted at the event's own sample (m).
+    x_quiet : float
+        Largest commanded penetration allowed at the pen-up samples (m).
+    dt : float
+        Sample period (s).
+
+    Returns
+    -------
+    float
+        The lead (lag) in s, in ``[0, ramp_s]``: the largest one up to the lead that gives
+        ``x_target`` at the event such that ``depth S((lead - j dt) / ramp) - h[j - 1] <=
+        x_quiet`` for every j (``S``: the quintic smoothstep).
+    """
+    grid = np.linspace(0.0, 1.0, 2001)
+    frac = min(x_target / depth, 1.0) if depth > 0 else 0.0
+    lead_max = ramp_s * float(grid[np.searchsorted(_smoothstep(grid)[0], frac)]) if frac < 1.0 else ramp_s
+    h = np.asarray(h, float)
+    j = np.arange(1, len(h) + 1) * dt
+    for lead in np.linspace(lead_max, 0.0, 41):
+        if len(h) == 0 or np.all(depth * _smoothstep((lead - j) / ramp_s)[0] - h <= x_quiet):
+            return float(lead)
+    return 0.0
+
+
+def paper_coordinates(points: np.ndarray, area: WritingArea) -> np.ndarray:
+    """World points (M, 3) to paper coordinates (M, 2): (u along ``right``, v along ``up``) from
+    the area's centre, in m."""
+    p = np.atleast_2d(np.asarray(points, float)) - np.asarray(area.centre, float)
+    return np.column_stack([p @ np.asarray(area.right, float), p @ np.asarray(area.up, float)])
+
+
+def resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Points (M, d) resampled uniformly by arc length, about ``spacing`` apart, ends kept.
+
+    A polyline shorter than ``spacing`` (or a single point) gives its two ends (or the point).
+    """
+    p = np.asarray(points, float)
+    if len(p) < 2:
+        return p.copy()
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
+    if arc[-1] <= 0.0:
+        return p[:1].copy()
+    n = max(2, int(math.ceil(arc[-1] / spacing)) + 1)
+    s = np.linspace(0.0, arc[-1], n)
+    return np.column_stack([np.interp(s, arc, p[:, d]) for d in range(p.shape[1])])
+
+
+def dtw_mean_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Dynamic time warping of two point sequences (N, d), (M, d), Euclidean point distance.
+
+    Returns the accumulated cost of the optimal warping path (steps (1, 1), (1, 0), (0, 1))
+    divided by the number of point pairs on it: the mean distance between matched points,
+    in the unit of the points. Vectorised over anti-diagonals (O(N M) work in O(N + M) NumPy
+    calls, O(N + M) memory).
+    """
+    a = np.atleast_2d(np.asarray(a, float))
+    b = np.atleast_2d(np.asarray(b, float))
+    N, M = len(a), len(b)
+    if N == 0 or M == 0:
+        raise ValueError("DTW needs two non-empty point sequences")
+    br = b[::-1]
+    inf = np.inf
+    # Diagonal d holds cells (i, j), i + j = d, 1-based, stored at index i (0..N).
+    cost2 = np.full(N + 1, inf)  # diagonal d - 2
+    cost1 = np.full(N + 1, inf)  # diagonal d - 1
+    len2 = np.zeros(N + 1)
+    len1 = np.zeros(N + 1)
+    cost2[0] = 0.0  # the virtual start cell (0, 0) on diagonal 0
+    cur = np.full(N + 1, inf)
+    cur_len = np.zeros(N + 1)
+    for d in range(2, N + M + 1):
+        lo, hi = max(1, d - M), min(N, d - 1)
+        diff = a[lo - 1 : hi] - br[M - d + lo : M - d + hi + 1]
+        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        c_diag, c_up, c_left = cost2[lo - 1 : hi], cost1[lo - 1 : hi], cost1[lo : hi + 1]
+        side = np.minimum(c_up, c_left)
+        take_diag = c_diag <= side
+        cur[lo : hi + 1] = np.minimum(c_diag, side) + dist
+        cur_len[lo : hi + 1] = np.where(
+            take_diag, len2[lo - 1 : hi], np.where(c_up <= c_left, len1[lo - 1 : hi], len1[lo : hi + 1])
+        ) + 1.0
+        # Cells outside this diagonal's range stay inf (they were cleared two diagonals ago).
+        cur[lo - 1 : lo] = inf
+        if hi + 1 <= N:
+            cur[hi + 1 :] = inf
+        cost2, cost1, cur = cost1, cur, cost2
+        len2, len1, cur_len = len1, cur_len, len2
+    return float(cost1[N] / len1[N])
+
+
+# --------------------------------------------------------------------------------------------
+# The simulator
+# --------------------------------------------------------------------------------------------
+
+
+# Press timing (see Simulator.commands): commanded penetration at the first and last pen-down
+# samples, and the most allowed at the pen-up samples around them, in units of the ink
+# threshold's penetration ``ink_force_n / stiffness``.
+# On release the tip separates from the paper, Hunt-Crossley dissipation lowers the force below
+# k x, and the arm lags its command upward: the pen-up samples after a stroke may be commanded
+# up to the threshold's penetration itself (0.6 of it before a stroke, where the approach speed
+# adds force).
+_TOUCH_TARGET = 2.0
+_TOUCH_QUIET = 0.6
+_RELEASE_QUIET = 1.0
+_CHECK_EVERY = 20  # steps between divergence checks during a run (all samples are checked after it)
+
+
+def _add_actuators(scene: Scene) -> None:
+    plant = scene.plant
+    for name in scene.spec.joint_names:
+        plant.AddJointActuator(f"{name}_actuator", plant.GetJointByName(name, scene.arm))
+    plant.Finalize()
+
+
+class Simulator:
+    """The writing simulation of one robot: the diagram is built once, runs reuse it.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+    settings : SimSettings, optional
+
+    Attributes
+    ----------
+    setup_time_s : float
+        Wall time spent building the diagram (one-off).
+    """
+
+    def __init__(self, spec: RobotSpec, settings: SimSettings | None = None):
+        t_start = time.perf_counter()
+        self.spec = spec
+        self.settings = settings = settings or SimSettings()
+        n = spec.dof
+        self._n = n
+        dt = settings.time_step_s
+        builder = DiagramBuilder()
+        self.scene = build_scene(spec, time_step=dt, builder=builder, contact=settings.contact, finalize=False)
+        _add_actuators(self.scene)
+        # The controller's model: the same arm and pen, no table, no contact.
+        self._ctrl_scene = build_scene(spec, with_table=False, with_contact=False, with_scene_graph=False,
+                                       finalize=False)
+        _add_actuators(self._ctrl_scene)
+        plant = self.scene.plant
+        cplant = self._ctrl_scene.plant
+        controller = builder.AddSystem(
+            InverseDynamicsController(cplant, np.full(n, settings.kp), np.zeros(n), np.full(n, settings.kd), True)
+        )
+        controller.set_name("controller")
+        dummy = np.zeros((2 * n, 2))
+        self._src_state = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold([0.0, 1.0], dummy)))
+        self._src_accel = builder.AddSystem(
+            TrajectorySource(PiecewisePolynomial.FirstOrderHold([0.0, 1.0], dummy[:n]))
+        )
+        builder.Connect(plant.get_state_output_port(self.scene.arm), controller.get_input_port_estimated_state())
+        builder.Connect(self._src_state.get_output_port(), controller.get_input_port_desired_state())
+        builder.Connect(self._src_accel.get_output_port(), controller.get_input_port_desired_acceleration())
+        builder.Connect(controller.get_output_port_control(), plant.get_actuation_input_port(self.scene.arm))
+        self._controller = controller
+        self._logger = builder.AddSystem(VectorLogSink(2 * n, dt))
+        builder.Connect(plant.get_state_output_port(self.scene.arm), self._logger.get_input_port())
+        self._diagram = builder.Build()
+        self._diagram.set_name(f"{spec.name}_writing")
+        self._simulator = DrakeSimulator(self._diagram)
+        self._root = self._simulator.get_mutable_context()
+        self._pctx = plant.GetMyMutableContextFromRoot(self._root)
+        self._cctx = cplant.CreateDefaultContext()
+        self._contact_port = plant.get_contact_results_output_port()
+        self._control_port = controller.get_output_port_control()
+        self._ctrl_ctx = controller.GetMyContextFromRoot(self._root)
+        self._rate = 1.0 / dt
+        self._normal = np.asarray(spec.writing_area.normal, float)
+        # Tip and pen top (flange) in the tip frame (z along the pen, away from the flange).
+        self._p_T = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, -spec.pen.length_m]])
+        self._simulator.set_monitor(self._monitor)
+        self._log: dict | None = None
+        self.setup_time_s = time.perf_counter() - t_start
+
+    # ----------------------------------------------------------------------------------------
+    # Kinematics on the control plant
+    # ----------------------------------------------------------------------------------------
+
+    def tip_positions(self, q: np.ndarray) -> np.ndarray:
+        """Pen-tip positions (S, 3) (m, world) of joint positions ``q`` (S, n) by Drake FK."""
+        q = np.atleast_2d(np.asarray(q, float))
+        plant, ctx = self._ctrl_scene.plant, self._cctx
+        frame, world = self._ctrl_scene.pen_tip_frame, plant.world_frame()
+        zero = np.zeros((3, 1))
+        out = np.empty((len(q), 3))
+        for i, qi in enumerate(q):
+            plant.SetPositions(ctx, qi)
+            out[i] = plant.CalcPointsPositions(ctx, frame, zero, world)[:, 0]
+        return out
+
+    def _press_direction(self, q: np.ndarray) -> np.ndarray:
+        """Joint direction (n,) that moves tip and flange by -n (1 m each), at joints q (n,)."""
+        plant, ctx = self._ctrl_scene.plant, self._cctx
+        plant.SetPositions(ctx, q)
+        J = plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kQDot, self._ctrl_scene.pen_tip_frame,
+                                                    self._p_T, plant.world_frame(), plant.world_frame())
+        e = np.concatenate([-self._normal, -self._normal])
+        return J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(6), e)
+
+    def commands(self, q: np.ndarray, pen: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The commanded positions: the plan pressed ``pen_down_depth_m`` into the paper.
+
+        For each pen-down run of samples the press ramp :func:`press_profile` starts a lead
+        ``d_in`` before the first pen-down sample and ends a lag ``d_out`` after the last one,
+        chosen (:func:`press_timing`) so that the commanded penetration is already twice the ink
+        threshold's (``ink_force_n / stiffness``) at the first and last pen-down samples (as far
+        as the ramp's slope allows), but at most 0.6 times it at the pen-up samples before a stroke and 1.0 times it
+        after one (where dissipation and the arm's lag lower the force) (the planned tip rises off
+        the paper there): the pen touches and leaves the paper when the plan says so, within a
+        step.
+
+        Parameters
+        ----------
+        q : np.ndarray
+            (S, n) planned positions (rad) at ``times``.
+        pen : np.ndarray
+            (S,) bool, the plan's pen flag at ``times``.
+        times : np.ndarray
+            (S,) uniform sample times (s).
+
+        Returns
+        -------
+        np.ndarray
+            (S, n) commanded positions (rad).
+        """
+        s = self.settings
+        q_cmd = q.copy()
+        depth = s.pen_down_depth_m
+        if depth <= 0.0:
+            return q_cmd
+        dt = s.time_step_s
+        S = len(times)
+        x_th = s.ink_force_n / s.contact.point_stiffness
+        n_look = int(math.ceil(s.press_ramp_s / dt)) + 1
+        area = self.spec.writing_area
+        stride = 5
+        for a, b in runs(pen):
+            before = np.arange(a - 1, max(a - 1 - n_look, -1), -1)  # a-1, a-2, ... (nearest first)
+            after = np.arange(b, min(b + n_look, S))
+            h_before = (self.tip_positions(q[before]) - area.centre) @ area.normal if len(before) else np.zeros(0)
+            h_after = (self.tip_positions(q[after]) - area.centre) @ area.normal if len(after) else np.zeros(0)
+            d_in = press_timing(h_before, depth, s.press_ramp_s, _TOUCH_TARGET * x_th, _TOUCH_QUIET * x_th, dt)
+            d_out = press_timing(h_after, depth, s.press_ramp_s, _TOUCH_TARGET * x_th, _RELEASE_QUIET * x_th, dt)
+            t_start, t_end = times[a] - d_in, times[b - 1] + d_out
+            lo = max(0, a - int(math.ceil(d_in / dt - 1e-9)))
+            hi = min(S, b + int(math.ceil(d_out / dt - 1e-9)))
+            idx = np.unique(np.r_[np.arange(lo, hi, stride), hi - 1])
+            U = np.array([self._press_direction(q[k]) for k in idx])
+            t = times[lo:hi]
+            u = CubicSpline(times[idx], U, axis=0)(t) if len(idx) >= 2 else np.repeat(U, len(t), axis=0)
+            r = press_profile(t, t_start, t_end, s.press_ramp_s)[0]
+            q_cmd[lo:hi] += depth * r[:, None] * u
+        return q_cmd
+
+    # ----------------------------------------------------------------------------------------
+    # A run
+    # ----------------------------------------------------------------------------------------
+
+    def _monitor(self, root):
+        """Per step: the normal contact force; every ``_CHECK_EVERY`` steps: divergence checks."""
+        log = self._log
+        if log is None:
+            return EventStatus.DidNothing()
+        t = root.get_time()
+        k = int(round(t * self._rate))
+        if k != log["next"] or abs(t - k * self.settings.time_step_s) > 1e-9:
+            return EventStatus.DidNothing()  # the simulator's extra steps between updates
+        log["next"] = k + 1
+        cr = self._contact_port.Eval(self._pctx)
+        if cr.num_point_pair_contacts():
+            f = 0.0
+            for i in range(cr.num_point_pair_contacts()):
+                info = cr.point_pair_contact_info(i)
+                f += abs(float(info.contact_force() @ info.point_pair().nhat_BA_W))
+            log["f"][k] = f
+        if log["tau"] is not None:
+            log["tau"][k] = self._control_port.Eval(self._ctrl_ctx)
+        if k % _CHECK_EVERY == 0 or k == log["last"]:
+            failure = self._check(self.scene.plant.GetPositionsAndVelocities(self._pctx), log["q_cmd"][k],
+                                  log["f"][k], t)
+            if failure:
+                log["failure"] = failure
+                return EventStatus.ReachedTermination(self._diagram, failure)
+        return EventStatus.Succeeded()
+
+    def _check(self, x: np.ndarray, q_cmd: np.ndarray, force: float, t: float) -> str:
+        """Why the state ``x`` at time ``t`` means divergence ('' when it does not)."""
+        n = self._n
+        err = float(np.max(np.abs(x[:n] - q_cmd)))
+        speed = float(np.max(np.abs(x[n:])))
+        if not (math.isfinite(err) and math.isfinite(speed) and math.isfinite(force)):
+            return f"the state became non-finite at t = {t:.3f} s"
+        if err > self.settings.max_joint_error_rad:
+            return f"the joint tracking error reached {err:.3g} rad at t = {t:.3f} s"
+        if speed > self.settings.max_joint_speed_rad_s:
+            return f"a joint speed reached {speed:.3g} rad/s at t = {t:.3f} s"
+        return ""
+
+    def run(self, trajectory: TrajectoryLike, *,
+            planned_tip_path: np.ndarray | Callable[[np.ndarray], np.ndarray] | None = None,
+            record: bool = False) -> SimResult:
+        """Simulate the arm tracking ``trajectory`` from its first pose at rest.
+
+        Parameters
+        ----------
+        trajectory : TrajectoryLike
+            ``duration``, ``joint_names``, ``sample(t) -> (q, qd, qdd)``, ``pen_down(t)``.
+        planned_tip_path : np.ndarray or callable, optional
+            The planned pen-tip positions: a (S, 3) array at the run's sample times, or a
+            function of times (S,) -> (S, 3). Default: Drake forward kinematics of the planned
+            joints.
+        record : bool
+            Also keep joint velocities and controller torques at every step.
+
+        Returns
+        -------
+        SimResult
+
+        Raises
+        ------
+        SimulationError
+            The trajectory does not fit this robot, or the run diverged (non-finite state,
+            runaway tracking error or speed), or Drake failed to advance.
+        """
+        s = self.settings
+        t_prep = time.perf_counter()
+        names = tuple(trajectory.joint_names)
+        if names != tuple(self.spec.joint_names):
+            raise SimulationError(
+                f"the trajectory's joints {list(names)} are not those of {self.spec.name} "
+                f"({', '.join(self.spec.joint_names)})"
+            )
+        duration = float(trajectory.duration)
+        if not (math.isfinite(duration) and duration >= 0.0):
+            raise SimulationError(f"the trajectory's duration must be a finite number of seconds, got {duration!r}")
+        dt = s.time_step_s
+        S = int(math.ceil((duration + s.settle_s) / dt - 1e-9)) + 1
+        times = np.arange(S) * dt
+        q_plan, qd, qdd = (np.asarray(a, float) for a in trajectory.sample(times))
+        pen = np.asarray(trajectory.pen_down(times), bool).reshape(S)
+        if q_plan.shape != (S, self._n) or not (np.all(np.isfinite(q_plan)) and np.all(np.isfinite(qd))
+                                                 and np.all(np.isfinite(qdd))):
+            raise SimulationError(f"the trajectory must give finite ({S}, {self._n}) samples")
+        q_cmd = self.commands(q_plan, pen, times)
+
+        # Commands into the diagram: first-order holds through the 1 ms samples (the
+        # controller reads them at the sample times, where they are exact).
+        v_ref, a_ref = discrete_references(q_cmd, qd[0], qdd[-1], dt)
+        tt = times if S >= 2 else np.array([0.0, dt])
+        xs = np.hstack([q_cmd, v_ref]).T
+        acc = a_ref.T
+        if S < 2:
+            xs, acc = np.repeat(xs, 2, axis=1), np.repeat(acc, 2, axis=1)
+        self._src_state.UpdateTrajectory(PiecewisePolynomial.FirstOrderHold(tt, xs))
+        self._src_accel.UpdateTrajectory(PiecewisePolynomial.FirstOrderHold(tt, acc))
+        root = self._root
+        root.SetTime(0.0)
+        self.scene.plant.SetPositionsAndVelocities(self._pctx, np.concatenate([q_cmd[0], v_ref[0]]))
+        log_sink = self._logger.GetMutableLog(self._logger.GetMyMutableContextFromRoot(root))
+        log_sink.Clear()
+        log_sink.Reserve(S + 1)
+        self._log = {
+            "f": np.zeros(S),
+            "last": S - 1,
+            "tau": np.full((S, self._n), np.nan) if record else None,
+            "q_cmd": q_cmd,
+            "next": 0,
+            "failure": "",
+        }
+        prep = time.perf_counter() - t_prep
+        wall0 = time.perf_counter()
+        cpu0 = time.process_time()
+        try:
+            self._simulator.Initialize()
+            self._simulator.AdvanceTo(times[-1])
+        except RuntimeError as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise SimulationError(f"the simulation of {self.spec.name} failed: {first}") from None
+        finally:
+            wall = time.perf_counter() - wall0
+            cpu = time.process_time() - cpu0
+            log, self._log = self._log, None
+        if log["failure"]:
+            raise SimulationError(f"the simulation of {self.spec.name} diverged: {log['failure']}")
+        if log["next"] != S:
+            raise SimulationError(f"the simulation of {self.spec.name} stopped after {log['next']} of {S} steps")
+
+        t_post = time.perf_counter()
+        x = log_sink.data().T.copy()
+        if x.shape != (S, 2 * self._n) or np.any(np.abs(log_sink.sample_times() - times) > 1e-9):
+            raise SimulationError(f"the simulation of {self.spec.name} logged {len(x)} of {S} samples")
+        bad = [self._check(x[k], q_cmd[k], log["f"][k], times[k]) for k in
+               np.flatnonzero(~np.all(np.isfinite(x), axis=1) | (np.abs(x[:, : self._n] - q_cmd).max(axis=1)
+                                                                   > s.max_joint_error_rad)
+                              | (np.abs(x[:, self._n :]).max(axis=1) > s.max_joint_speed_rad_s))[:1]]
+        if bad:
+            raise SimulationError(f"the simulation of {self.spec.name} diverged: {bad[0]}")
+        q = x[:, : self._n]
+        tip = self.tip_positions(q)
+        if planned_tip_path is None:
+            planned_tip = self.tip_positions(q_plan)
+        elif callable(planned_tip_path):
+            planned_tip = np.asarray(planned_tip_path(times), float).reshape(S, 3)
+        else:
+            planned_tip = np.asarray(planned_tip_path, float)
+            if planned_tip.shape != (S, 3):
+                raise SimulationError(f"planned_tip_path must have shape ({S}, 3), got {planned_tip.shape}")
+        force = log["f"]
+        contact = force > s.ink_force_n
+        ink = [tip[a:b].copy() for a, b in runs(contact)]
+        ink_t = [times[a:b].copy() for a, b in runs(contact)]
+        post = time.perf_counter() - t_post
+        sim_time = float(times[-1])
+        return SimResult(
+            robot=self.spec.name,
+            joint_names=names,
+            times=times,
+            q=q,
+            q_cmd=q_cmd,
+            q_plan=q_plan,
+            tip=tip,
+            planned_tip=planned_tip,
+            contact_force=force,
+            in_contact=contact,
+            pen_down=pen,
+            ink=ink,
+            ink_times=ink_t,
+            duration=duration,
+            wall_time_s=wall,
+            real_time_rate=sim_time / wall if wall > 0 else float("inf"),
+            cpu_time_s=cpu,
+            post_time_s=prep + post,
+            settings=s,
+            v=x[:, self._n :].copy() if record else None,
+            tau=log["tau"] if record else None,
+        )
+
+
+_CACHE: dict[tuple[int, SimSettings], tuple[RobotSpec, Simulator]] = {}
+_CACHE_SIZE = 4
+
+
+def get_simulator(spec: RobotSpec, settings: SimSettings | None = None) -> Simulator:
+    """A :class:`Simulator` for ``spec`` and ``settings``, built once and then reused."""
+    settings = settings or SimSettings()
+    key = (id(spec), settings)
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0] is spec:
+        return hit[1]
+    sim = Simulator(spec, settings)
+    if len(_CACHE) >= _CACHE_SIZE:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = (spec, sim)
+    return sim
+
+
+def simulate(spec: RobotSpec, trajectory: TrajectoryLike, *, settings: SimSettings | None = None,
+             planned_tip_path: np.ndarray | Callable[[np.ndarray], np.ndarray] | None = None,
+             record: bool = False) -> SimResult:
+    """Simulate ``spec`` writing ``trajectory`` (see :meth:`Simulator.run`).
+
+    The diagram is built on the first call for a robot and settings and reused afterwards
+    (:func:`get_simulator`); build a :class:`Simulator` yourself to time the one-off setup.
+    """
+    return get_simulator(spec, settings).run(trajectory, planned_tip_path=planned_tip_path, record=record)
+
+
+# --------------------------------------------------------------------------------------------
+# Measures
+# --------------------------------------------------------------------------------------------
+
+DTW_SPACING_M = 1.0e-4
+
+
+def measure(result: SimResult, planned_tip_on_paper: np.ndarray | None, spec: RobotSpec) -> TrackingReport:
+    """Tracking, tip and ink measures of a run.
+
+    Parameters
+    ----------
+    result : SimResult
+    planned_tip_on_paper : np.ndarray or None
+        (S, 3) planned tip positions at ``result.times`` (m, world), on the paper while the
+        plan has the pen down; None uses ``result.planned_tip``.
+    spec : RobotSpec
+        The robot (its writing area gives the paper plane).
+
+    Returns
+    -------
+    TrackingReport
+
+    Notes
+    -----
+    Ink DTW: the planned pen path is the planned tip over each pen-down run, the ink is the
+    simulated tip over each run of contact; both are projected onto the paper plane, each
+    stroke is resampled uniformly by arc length every 0.1 mm (so slow and fast parts weigh
+    the same and the sampling adds at most ~0.03 mm), and the strokes are concatenated in
+    drawing order into one sequence per side. The figure is the DTW's mean distance between
+    matched points (:func:`dtw_mean_distance`), in mm. No ink at all gives ``inf``.
+    """
+    planned = result.planned_tip if planned_tip_on_paper is None else np.asarray(planned_tip_on_paper, float)
+    if planned.shape != result.tip.shape:
+        raise ValueError(f"planned tip path must have shape {result.tip.shape}, got {planned.shape}")
+    area = spec.writing_area
+    normal = area.normal
+    t_end = result.duration
+    in_traj = result.times <= t_end + 1e-9
+    ej = (result.q - result.q_cmd)[in_traj]
+    joint_rms = float(np.sqrt(np.mean(ej**2))) if ej.size else 0.0
+    joint_max = float(np.max(np.abs(ej))) if ej.size else 0.0
+
+    down = result.pen_down
+    up = ~down
+    contact = result.in_contact
+    diff = result.tip - planned
+    inplane = diff - np.outer(diff @ normal, normal)
+    e = np.linalg.norm(inplane, axis=1)[down]
+    tip_rms = float(np.sqrt(np.mean(e**2)) * 1e3) if e.size else 0.0
+    tip_max = float(np.max(e) * 1e3) if e.size else 0.0
+    depth = (area.z - result.tip[contact] @ normal) if np.any(contact) else np.zeros(0)
+
+    planned_runs = runs(down)
+    stroke_fracs = tuple(float(np.mean(contact[a:b])) for a, b in planned_runs)
+    plan_seq = [resample_polyline(paper_coordinates(planned[a:b], area), DTW_SPACING_M) for a, b in planned_runs]
+    ink_seq = [resample_polyline(paper_coordinates(s, area), DTW_SPACING_M) for s in result.ink]
+    if plan_seq and ink_seq:
+        dtw = dtw_mean_distance(np.concatenate(ink_seq), np.concatenate(plan_seq)) * 1e3
+    elif not plan_seq and not ink_seq:
+        dtw = 0.0
+    else:
+        dtw = float("inf")
+    f_c = result.contact_force[contact]
+    return TrackingReport(
+        joint_rms_rad=joint_rms,
+        joint_max_rad=joint_max,
+        tip_rms_mm=tip_rms,
+        tip_max_mm=tip_max,
+        tip_depth_mm=float(np.mean(depth) * 1e3) if depth.size else 0.0,
+        ink_dtw_mm=float(dtw),
+        down_contact_fraction=float(np.mean(contact[down])) if np.any(down) else 1.0,
+        up_contact_fraction=float(np.mean(contact[up])) if np.any(up) else 0.0,
+        strokes_planned=len(planned_runs),
+        strokes_drawn=len(result.ink),
+        stroke_contact_fractions=stroke_fracs,
+        max_force_n=float(np.max(result.contact_force)) if result.n_samples else 0.0,
+        mean_force_n=float(np.mean(f_c)) if f_c.size else 0.0,
+        real_time_rate=float(result.real_time_rate),
+    )
