@@ -15,7 +15,7 @@ The plan is a polyline of waypoints in the world frame:
 
 ``breaks`` are the waypoints where retiming splits the path and brings the pen to rest: the
 ends, every pen-down and pen-up event, the top of the approach, and sharp corners of the
-strokes (turning more than ``corner_angle_deg`` at one waypoint).
+strokes (every waypoint where the resampled stroke turns more than ``corner_angle_deg``).
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ class PenPlan:
             while e + 1 < k and down[e + 1]:
                 e += 1
             sid[s : e + 1] = i
-        b = set([0, k - 1]) | set(int(x) for x in (breaks or []))
+        b = {0, k - 1} | {int(x) for x in ([] if breaks is None else breaks)}
         for s in starts:
             b.add(int(s))
             e = s

@@ -183,6 +183,7 @@ def test_from_points_marks_pen_events():
     pts = np.array([[0.5, 0, 0.02], [0.5, 0, 0.001], [0.51, 0, 0.001], [0.51, 0, 0.02]])
     plan = PenPlan.from_points(pts, pen_down=[False, True, True, False])
     np.testing.assert_array_equal(plan.breaks, [0, 1, 2, 3])
+    np.testing.assert_array_equal(PenPlan.from_points(pts, breaks=np.array([1])).breaks, [0, 1, 3])
     assert plan.piece_pen_down() == [False, True, False]
     with pytest.raises(InvalidPathError):
         PenPlan.from_points(np.zeros((3, 2)))
