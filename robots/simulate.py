@@ -286,8 +286,9 @@ class TrackingReport:
         For each planned stroke, the fraction of its time in contact.
     max_force_n, mean_force_n : float
         Largest normal force, and mean force while in contact (N).
-    real_time_rate : float
-        Simulated time / wall time of the physics.
+
+    Every figure depends on the simulated run only (no wall-clock times), so the same input
+    gives the same report; the run's speed is in :class:`SimResult`.
     """
 
     joint_rms_rad: float
@@ -303,7 +304,6 @@ class TrackingReport:
     stroke_contact_fractions: tuple[float, ...]
     max_force_n: float
     mean_force_n: float
-    real_time_rate: float
 
     def to_dict(self) -> dict:
         """CONTRACT's ``tracking`` and ``pen`` entries of ``report.json`` (plus a few more keys)."""
@@ -315,7 +315,6 @@ class TrackingReport:
                 "tip_max_mm": self.tip_max_mm,
                 "ink_dtw_mm": self.ink_dtw_mm,
                 "tip_depth_mm": self.tip_depth_mm,
-                "real_time_rate": self.real_time_rate,
             },
             "pen": {
                 "strokes_planned": self.strokes_planned,
@@ -519,6 +518,7 @@ def dtw_mean_distance(a: np.ndarray, b: np.ndarray) -> float:
 # adds force).
 _TOUCH_TARGET = 2.0
 _TOUCH_QUIET = 0.6
+_RELEASE_TARGET = 3.0
 _RELEASE_QUIET = 1.0
 _CHECK_EVERY = 20  # steps between divergence checks during a run (all samples are checked after it)
 
@@ -624,9 +624,10 @@ class Simulator:
         For each pen-down run of samples the press ramp :func:`press_profile` starts a lead
         ``d_in`` before the first pen-down sample and ends a lag ``d_out`` after the last one,
         chosen (:func:`press_timing`) so that the commanded penetration is already twice the ink
-        threshold's (``ink_force_n / stiffness``) at the first and last pen-down samples (as far
-        as the ramp's slope allows), but at most 0.6 times it at the pen-up samples before a stroke and 1.0 times it
-        after one (where dissipation and the arm's lag lower the force) (the planned tip rises off
+        threshold's (``ink_force_n / stiffness``) at the first pen-down sample and three times
+        it at the last one (as far as the ramp's slope allows), but at most 0.6 times it at the
+        pen-up samples before a stroke and 1.0 times it after one (on release, dissipation and
+        the arm's upward lag lower the force) (the planned tip rises off
         the paper there): the pen touches and leaves the paper when the plan says so, within a
         step.
 
@@ -661,7 +662,7 @@ class Simulator:
             h_before = (self.tip_positions(q[before]) - area.centre) @ area.normal if len(before) else np.zeros(0)
             h_after = (self.tip_positions(q[after]) - area.centre) @ area.normal if len(after) else np.zeros(0)
             d_in = press_timing(h_before, depth, s.press_ramp_s, _TOUCH_TARGET * x_th, _TOUCH_QUIET * x_th, dt)
-            d_out = press_timing(h_after, depth, s.press_ramp_s, _TOUCH_TARGET * x_th, _RELEASE_QUIET * x_th, dt)
+            d_out = press_timing(h_after, depth, s.press_ramp_s, _RELEASE_TARGET * x_th, _RELEASE_QUIET * x_th, dt)
             t_start, t_end = times[a] - d_in, times[b - 1] + d_out
             lo = max(0, a - int(math.ceil(d_in / dt - 1e-9)))
             hi = min(S, b + int(math.ceil(d_out / dt - 1e-9)))
@@ -964,5 +965,4 @@ def measure(result: SimResult, planned_tip_on_paper: np.ndarray | None, spec: Ro
         stroke_contact_fractions=stroke_fracs,
         max_force_n=float(np.max(result.contact_force)) if result.n_samples else 0.0,
         mean_force_n=float(np.mean(f_c)) if f_c.size else 0.0,
-        real_time_rate=float(result.real_time_rate),
     )
