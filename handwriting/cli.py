@@ -202,6 +202,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("handwrite: error: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `handwrite robots --json | head`: the reader has gone
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
     except Exception as exc:  # noqa: BLE001 - the one place where every error becomes an exit status
         code = getattr(exc, "exit_code", None)
         if not isinstance(code, int):
