@@ -97,7 +97,8 @@ def _robots_parser() -> _Parser:
 
 def _dataset_parser() -> _Parser:
     p = _Parser(prog="handwrite dataset", description="Generate a synthetic digit dataset (.npz).")
-    p.add_argument("--variant", required=True, choices=VARIANTS, help="which of the five sets")
+    p.add_argument("--variant", required=True, choices=VARIANTS + ("human",),
+                   help="which set: the paper's five, or human (human-style digits, MNIST look, preprocessed)")
     p.add_argument("--per-digit", type=_positive_int, required=True, help="samples per digit 0-9")
     p.add_argument("--seed", type=_seed, required=True, help="random seed (same seed, same file)")
     p.add_argument("--out", type=Path, required=True, help="output .npz file")

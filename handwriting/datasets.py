@@ -11,6 +11,11 @@ awgn-9.5      300         AWGN, SNR 9.5 dB (sigma ~ 0.335)
 mb            300         motion blur, 5 px at 15 deg counter-clockwise, replicate border
 rc-awgn       300         contrast scaled to [0, 0.5], then AWGN at 12 dB (authors' code;
                           the paper's text says 9.5 dB: ``rc_snr_db=9.5``)
+human         2000        not one of the paper's sets: digits written the way people write
+                          them, with an MNIST look, each image passed through the product's
+                          :func:`handwriting.images.preprocess` (:mod:`handwriting.human_digits`);
+                          optionally a share of them with the four noise models above
+                          (``augment``)
 ============  ==========  ===================================================================
 
 The noisy sets generate clean digits, scale each image to [0, 1] (min-max, as the authors'
@@ -19,8 +24,8 @@ is clipped after the noise. SNR follows MATLAB's ``awgn(I, snr)`` default (signa
 ``sigma = 10 ** (-snr / 20)`` whatever the image.
 
 Determinism: sample ``i`` of digit ``d`` in variant ``v`` draws from
-``SeedSequence(seed, spawn_key=(index of v in VARIANTS, d, i))`` (children 0-2: shape, style,
-salt-and-pepper; child 3: the variant's noise). The same seed gives byte-identical arrays, a
+``SeedSequence(seed, spawn_key=(index of v in ALL_VARIANTS, d, i))`` (children 0-2: shape, style,
+salt-and-pepper; child 3: the variant's noise; ``human``: child 0 shape, 1 look, 3 augmentation). The same seed gives byte-identical arrays, a
 set with fewer samples per digit is a subset of one with more, and the five variants with one
 seed hold independent digits (a noisy test set never repeats an s-MNIST training digit).
 
@@ -40,7 +45,7 @@ import secrets
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import cv2
 import numpy as np
@@ -50,8 +55,14 @@ from handwriting.digits import IMAGE_SIZE, N_SAMPLES, DigitStyle, child_seed, di
 from handwriting.errors import DatasetError, OutputError
 from handwriting.progress import Progress
 
+if TYPE_CHECKING:  # imported on use: it pulls in the image reader (Pillow, SciPy)
+    from handwriting.human_digits import HumanStyle
+
 __all__ = [
     "VARIANTS",
+    "HUMAN_VARIANT",
+    "ALL_VARIANTS",
+    "AUGMENT_VARIANTS",
     "DEFAULT_PER_DIGIT",
     "RC_SNR_DB",
     "RC_SNR_DB_PAPER",
@@ -77,8 +88,15 @@ __all__ = [
 
 VARIANTS: tuple[str, ...] = ("s-mnist", "awgn-19.0", "awgn-9.5", "mb", "rc-awgn")
 """The five sets, in the order of the paper's Table 1."""
-DEFAULT_PER_DIGIT = {"s-mnist": 2000, "awgn-19.0": 300, "awgn-9.5": 300, "mb": 300, "rc-awgn": 300}
-"""The paper's sizes: 20,000 clean samples, 3,000 per noisy test set."""
+HUMAN_VARIANT = "human"
+"""Human-convention digits with an MNIST look, preprocessed like the product's input."""
+ALL_VARIANTS: tuple[str, ...] = VARIANTS + (HUMAN_VARIANT,)
+"""Every set :func:`make_dataset` generates: the paper's five, then ``human``."""
+AUGMENT_VARIANTS: tuple[str, ...] = VARIANTS[1:]
+"""The noise models ``make_dataset("human", augment=...)`` draws from, one per noisy sample."""
+DEFAULT_PER_DIGIT = {"s-mnist": 2000, "awgn-19.0": 300, "awgn-9.5": 300, "mb": 300, "rc-awgn": 300,
+                     HUMAN_VARIANT: 2000}
+"""The paper's sizes: 20,000 clean samples, 3,000 per noisy test set (``human``: 20,000)."""
 RC_SNR_DB = 12.0
 """SNR of the AWGN in RC-AWGN in the authors' code."""
 RC_SNR_DB_PAPER = 9.5
@@ -337,7 +355,13 @@ def apply_variant_noise(
 
 def sample_seed(seed: int, variant: str, digit: int, index: int) -> np.random.SeedSequence:
     """The random stream of sample ``index`` of ``digit`` in ``variant`` (see the module docstring)."""
-    return np.random.SeedSequence(int(seed), spawn_key=(_check_variant(variant), int(digit), int(index)))
+    return np.random.SeedSequence(int(seed), spawn_key=(_variant_index(variant), int(digit), int(index)))
+
+
+def _variant_index(variant: str) -> int:
+    if variant not in ALL_VARIANTS:
+        raise DatasetError(f"unknown dataset variant {variant!r} (choose from {', '.join(ALL_VARIANTS)})")
+    return ALL_VARIANTS.index(variant)
 
 
 def _check_seed(seed) -> int:
@@ -352,43 +376,66 @@ def make_dataset(
     per_digit: int | None = None,
     seed: int,
     progress: bool = False,
-    style: DigitStyle | None = None,
+    style: DigitStyle | HumanStyle | None = None,
     rc_snr_db: float = RC_SNR_DB,
     chunk: int = 1000,
+    augment: float = 0.0,
 ) -> Dataset:
-    """Generate one of the five sets.
+    """Generate one of the five sets, or the ``human`` set.
 
     Parameters
     ----------
-    variant : one of :data:`VARIANTS`.
+    variant : one of :data:`ALL_VARIANTS`.
     per_digit : int, optional
-        Samples per digit 0-9 (default :data:`DEFAULT_PER_DIGIT`: 2000 for s-mnist, else 300).
+        Samples per digit 0-9 (default :data:`DEFAULT_PER_DIGIT`: 2000 for s-mnist and human,
+        else 300).
     seed : int >= 0
         The same seed gives byte-identical arrays.
     progress : bool
         Show a progress bar on stderr when it is a terminal.
-    style : DigitStyle, optional
-        Generator options (default: the authors' settings).
+    style : DigitStyle or HumanStyle, optional
+        Generator options: a :class:`DigitStyle` for the paper's sets (default: the authors'
+        settings), a :class:`handwriting.human_digits.HumanStyle` for ``human``.
     rc_snr_db : float
         SNR of RC-AWGN's noise (12 dB, the authors' code; 9.5 dB, the paper's text).
     chunk : int
         Samples generated at once (memory and progress granularity; no effect on the result).
+    augment : float in [0, 1]
+        ``human`` only: the share of samples whose network input gets one of the paper's noise
+        models (:data:`AUGMENT_VARIANTS`, drawn uniformly per sample, like
+        :func:`apply_variant_noise`); the rest stay clean. Default 0.
 
     Returns
     -------
-    Dataset with ``10 * per_digit`` samples, labels ``j % 10``.
+    Dataset with ``10 * per_digit`` samples, labels ``j % 10``. For ``human`` the images are
+    the network inputs (each rendered digit through :func:`handwriting.images.preprocess`) and
+    the trajectories the pen paths in that frame.
 
     Raises
     ------
     DatasetError
-        Unknown variant, ``per_digit`` < 1, negative seed.
+        Unknown variant, ``per_digit`` < 1, negative seed, a style of the wrong kind, an
+        ``augment`` outside [0, 1] or given for a paper set.
     """
-    vi = _check_variant(variant)
+    vi = _variant_index(variant)
     seed = _check_seed(seed)
     if per_digit is None:
         per_digit = DEFAULT_PER_DIGIT[variant]
     if isinstance(per_digit, (bool, np.bool_)) or not isinstance(per_digit, (int, np.integer)) or per_digit < 1:
         raise DatasetError(f"per_digit must be a positive integer, got {per_digit!r}")
+    if not (isinstance(augment, (int, float, np.floating, np.integer)) and not isinstance(augment, bool)
+            and 0.0 <= float(augment) <= 1.0):
+        raise DatasetError(f"augment must be a fraction in [0, 1], got {augment!r}")
+    if variant == HUMAN_VARIANT:
+        from handwriting.human_digits import HumanStyle
+
+        if style is not None and not isinstance(style, HumanStyle):
+            raise DatasetError(f"the human variant takes a HumanStyle, got {type(style).__name__}")
+        return _make_human(int(per_digit), seed, vi, style, progress, float(augment), rc_snr_db, chunk)
+    if float(augment) != 0.0:
+        raise DatasetError(f"augment applies to the {HUMAN_VARIANT!r} variant only, not {variant!r}")
+    if style is not None and not isinstance(style, DigitStyle):
+        raise DatasetError(f"the {variant!r} variant takes a DigitStyle, got {type(style).__name__}")
     style = style or DigitStyle()
     n = 10 * int(per_digit)
     labels = np.tile(np.arange(10, dtype=np.int64), int(per_digit))
@@ -411,6 +458,38 @@ def make_dataset(
             images[lo:hi] = imgs
             bar.update(hi - lo)
     return Dataset(images, trajs, labels, params, variant, seed)
+
+
+def _make_human(per_digit: int, seed: int, vi: int, style: HumanStyle | None, progress: bool, augment: float,
+                rc_snr_db: float, chunk: int) -> Dataset:
+    """``make_dataset("human", ...)`` (arguments checked by the caller)."""
+    from handwriting.human_digits import human_samples
+
+    n = 10 * per_digit
+    labels = np.tile(np.arange(10, dtype=np.int64), per_digit)
+    index = np.repeat(np.arange(per_digit, dtype=np.int64), 10)
+    images = np.empty((n, IMAGE_SIZE, IMAGE_SIZE), dtype=np.float32)
+    trajs = np.empty((n, N_SAMPLES, 2), dtype=np.float32)
+    params = np.empty((n, _N_PARAMS), dtype=np.float32)
+    step = max(1, int(chunk))
+    with Progress(n, f"dataset {HUMAN_VARIANT}", enabled=None if progress else False) as bar:
+        for lo in range(0, n, step):
+            hi = min(n, lo + step)
+            seeds = [np.random.SeedSequence(seed, spawn_key=(vi, int(d), int(i)))
+                     for d, i in zip(labels[lo:hi], index[lo:hi])]
+            hs = human_samples(labels[lo:hi], seeds, style)
+            trajs[lo:hi] = hs.trajectories
+            params[lo:hi] = _dmp.fit(trajs[lo:hi], method=DMP_FIT_METHOD)
+            imgs = hs.inputs
+            if augment > 0.0:
+                for k, ss in enumerate(seeds):
+                    rng = np.random.default_rng(child_seed(ss, 3))
+                    if rng.random() < augment:
+                        v = AUGMENT_VARIANTS[int(rng.integers(len(AUGMENT_VARIANTS)))]
+                        imgs[k] = apply_variant_noise(v, imgs[k], rng, rc_snr_db=rc_snr_db)
+            images[lo:hi] = imgs
+            bar.update(hi - lo)
+    return Dataset(images, trajs, labels, params, HUMAN_VARIANT, seed)
 
 
 # --------------------------------------------------------------------------------------------
@@ -570,6 +649,25 @@ def split_indices(
     return tuple(np.sort(q).astype(np.int64) for q in parts)  # type: ignore[return-value]
 
 
+def _arrowhead(img: np.ndarray, path: np.ndarray, at: float, size: float) -> None:
+    """Draw a yellow arrowhead ``size`` px long on ``img`` at the fraction ``at`` of the arc
+    length of ``path`` (T, 2), pointing along the path."""
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    if arc[-1] <= 0:
+        return
+    s0 = at * arc[-1]
+    tip = np.array([np.interp(s0 + 0.5 * size, arc, path[:, 0]), np.interp(s0 + 0.5 * size, arc, path[:, 1])])
+    tail = np.array([np.interp(s0 - 0.5 * size, arc, path[:, 0]), np.interp(s0 - 0.5 * size, arc, path[:, 1])])
+    d = tip - tail
+    if np.linalg.norm(d) < 1e-9:
+        return
+    d /= np.linalg.norm(d)
+    nrm = np.array([-d[1], d[0]])
+    tri = np.array([tip, tip - size * d + 0.45 * size * nrm, tip - size * d - 0.45 * size * nrm])
+    cv2.fillPoly(img, [np.round(tri * 16).astype(np.int32).reshape(-1, 1, 2)], (0, 230, 255), cv2.LINE_AA, shift=4)
+
+
 _PREVIEW_FORMATS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
 
@@ -589,12 +687,15 @@ def preview_format(path: str | os.PathLike) -> str:
     return ext
 
 
-def save_preview(ds: Dataset, path: str | os.PathLike, n: int = 40, *, columns: int = 10, scale: int = 6) -> None:
+def save_preview(ds: Dataset, path: str | os.PathLike, n: int = 40, *, columns: int = 10, scale: int = 6,
+                 arrow: bool | None = None) -> None:
     """A picture of the first ``n`` samples: image (upscaled), pen path, start and end marked.
 
     Each cell shows the image in grey (clipped to [0, 1] for display), the trajectory in red
     with a green dot at the start and a small blue dot at the end, and the label in a corner.
-    Written atomically; the format follows the suffix (PNG when there is none).
+    With ``arrow`` (default: for the ``human`` variant) a yellow arrowhead 10 % of the way
+    along the path shows the direction. Written atomically; the format follows the suffix
+    (PNG when there is none).
 
     Raises
     ------
@@ -623,6 +724,8 @@ def save_preview(ds: Dataset, path: str | os.PathLike, n: int = 40, *, columns: 
         cv2.polylines(big, [pts.reshape(-1, 1, 2)], False, (40, 40, 255), 1, cv2.LINE_AA, shift=4)
         cv2.circle(big, tuple(int(v) for v in pts[0]), 4 * 16, (60, 220, 60), -1, cv2.LINE_AA, shift=4)
         cv2.circle(big, tuple(int(v) for v in pts[-1]), 3 * 16, (255, 160, 40), -1, cv2.LINE_AA, shift=4)
+        if arrow or (arrow is None and ds.variant == HUMAN_VARIANT):
+            _arrowhead(big, ds.trajectories[j].astype(np.float64) * scale, 0.1, 2.0 * scale)
         cv2.putText(big, str(int(ds.labels[j])), (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 255, 255), 1, cv2.LINE_AA)
         y0, x0 = gap + r * (cell + gap), gap + c * (cell + gap)
         canvas[y0 : y0 + cell, x0 : x0 + cell] = big
