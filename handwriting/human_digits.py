@@ -180,7 +180,7 @@ def _h1(sub: str, u) -> np.ndarray:
     if sub == "plain":
         pen = _Hand(top)
     else:
-        pen = _Hand((top[0] - u(0.45, 0.95), top[1] - u(0.35, 0.8)))
+        pen = _Hand((top[0] - u(0.35, 0.75), top[1] - u(0.3, 0.7)))
         pen.to(*top, bow=u(-0.12, 0.04), n=2)
     pen.to(*bottom, bow=u(-0.03, 0.03), n=4)
     if sub == "flag-base":
@@ -230,7 +230,7 @@ def _h3(sub: str, u) -> np.ndarray:
         pen = _Hand((cx + rx * math.cos(a0), cy + ry * math.sin(a0)))
         pen.ellipse(cx, cy, rx, ry, a0, u(-105.0, -80.0) * _DEG)  # ends heading left, at the waist
     else:
-        pen = _Hand((u(-0.9, -0.6), 2.0 + u(-0.1, 0.05)))
+        pen = _Hand((u(-1.0, -0.6), 2.0 + u(-0.1, 0.05)))
         pen.to(u(0.6, 0.95), 2.0 + u(-0.05, 0.1), bow=u(-0.04, 0.06), n=2)
         pen.to(u(-0.35, 0.05), u(0.1, 0.45), bow=u(-0.06, 0.06), n=2)
     _lower_bowl(pen, u)
@@ -301,7 +301,7 @@ def _h5(sub: str, u) -> np.ndarray:
         pen.to(*top_r, bow=u(-0.04, 0.05), n=2)
         pen.to(corner[0] + u(0.0, 0.15), corner[1] - u(0.0, 0.1), bow=u(-0.04, 0.04), n=2)
     pen.to(x_mid, y_mid, bow=u(-0.04, 0.04), n=2)
-    pen.ellipse(x_mid - rx * math.cos(b0), cy, rx, ry, b0, u(-170.0, -135.0) * _DEG)
+    pen.ellipse(x_mid - rx * math.cos(b0), cy, rx, ry, b0, u(-160.0, -120.0) * _DEG)
     return pen.array()
 
 
@@ -314,7 +314,7 @@ def _h6(sub: str, u) -> np.ndarray:
         pen = _Hand((rxb * math.cos(a0), ryb * math.sin(a0)))
         pen.ellipse(0.0, 0.0, rxb, ryb, a0, phi)
     else:
-        pen = _Hand((u(0.2, 0.7), 2.0))
+        pen = _Hand((u(0.35, 0.85), 2.0))
         end = (u(-1.0, -0.7), u(-0.9, -0.4))
         pen.to(*end, bow=-u(0.04, 0.14), n=3)  # bulging to the upper left
         x0, y0 = pen.pts[-2]
@@ -472,7 +472,7 @@ class HumanStyle:
     break_prob : float
         Probability of one slight break in the ink (the path itself is unbroken).
     break_px : (low, high)
-        Length of the break along the path in px.
+        Length of the break in px: the gap in the ink between the two pieces' round ends.
     blob_prob : float
         Probability of one ink blob (the stroke widens where the pen rested).
     rotation_deg : float
@@ -504,7 +504,7 @@ class HumanStyle:
     taper: float = 0.5
     blur_px: tuple[float, float] = (0.3, 1.0)
     break_prob: float = 0.08
-    break_px: tuple[float, float] = (0.8, 2.0)
+    break_px: tuple[float, float] = (0.5, 1.5)
     blob_prob: float = 0.12
     rotation_deg: float = 12.0
     shear: float = 0.08
@@ -594,18 +594,25 @@ def stroke_radii(rng: np.random.Generator, style: HumanStyle, n: int = N_SAMPLES
     return np.maximum(r, 0.3)
 
 
-def _breaks(trajs: np.ndarray, rng_list: Sequence[np.random.Generator], style: HumanStyle) -> list[tuple[int, int] | None]:
-    """Per path: the sample range (i, j) whose ink is left out, or None."""
+def _breaks(trajs: np.ndarray, radii: np.ndarray, rng_list: Sequence[np.random.Generator], style: HumanStyle
+            ) -> list[tuple[int, int] | None]:
+    """Per path: the sample range (i, j) whose ink is left out (the gap in the ink, between
+    the round ends of the two pieces, is ``style.break_px`` long), or None."""
     out: list[tuple[int, int] | None] = []
-    for tr, rng in zip(trajs, rng_list):
+    for tr, rad, rng in zip(trajs, radii, rng_list):
         if rng.random() >= style.break_prob:
             out.append(None)
             continue
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(tr, axis=0), axis=1))])
         s0 = rng.uniform(0.2, 0.8) * arc[-1]
-        s1 = s0 + rng.uniform(*style.break_px)
-        i, j = int(np.searchsorted(arc, s0)), int(np.searchsorted(arc, s1))
-        out.append((i, j) if 2 <= i < j <= len(tr) - 3 else None)
+        i = int(np.searchsorted(arc, s0))
+        i = min(max(i, 2), len(tr) - 4)
+        s1 = arc[i] + rad[i] + rng.uniform(*style.break_px)
+        j = int(np.searchsorted(arc, s1))
+        # the second piece's round end reaches back by its radius
+        while j < len(tr) - 1 and arc[j] - rad[j] < s1:
+            j += 1
+        out.append((i, j) if i < j <= len(tr) - 3 else None)
     return out
 
 
@@ -666,7 +673,7 @@ def mnist_geometry(image: np.ndarray, traj: np.ndarray, *, threshold: float = 0.
 
     Returns
     -------
-    image28 : (28, 28) float32
+    image28 : (28, 28) float32, peak scaled to 1.
     traj28 : (T, 2) float64, the path mapped alike.
     M : (2, 3) float64, image pixel -> 28 x 28 pixel.
 
@@ -689,8 +696,11 @@ def mnist_geometry(image: np.ndarray, traj: np.ndarray, *, threshold: float = 0.
     M = np.array([[s, 0.0, t[0]], [0.0, s, t[1]]])
     big = np.zeros((max(img.shape[0], MNIST_SIZE), max(img.shape[1], MNIST_SIZE)), dtype=np.float32)
     big[: img.shape[0], : img.shape[1]] = img
-    out = warp_images(big, M)[:MNIST_SIZE, :MNIST_SIZE]
-    return np.clip(out, 0.0, 1.0), apply_affine(M, traj), M
+    out = np.clip(warp_images(big, M)[:MNIST_SIZE, :MNIST_SIZE], 0.0, 1.0)
+    peak = float(out.max())
+    if peak > 0:
+        out /= peak  # MNIST's strokes reach full intensity
+    return out, apply_affine(M, traj), M
 
 
 def preprocess_batch(images: Sequence[np.ndarray], trajs: np.ndarray, settings: PreprocessSettings | None = None
@@ -840,7 +850,7 @@ def human_samples(
     trajs = np.einsum("bij,btj->bti", mats[:, :, :2], trajs) + mats[:, None, :, 2]
     radii = np.stack([stroke_radii(r, style) for r in looks])
     sigmas = np.array([r.uniform(*style.blur_px) for r in looks])
-    brk = _breaks(trajs, looks, style)
+    brk = _breaks(trajs, radii, looks, style)
     mnist = np.array([r.random() < style.mnist_fraction for r in looks])
     images: list[np.ndarray] = [np.empty(0, np.float32)] * b
     img_trajs = trajs.copy()
