@@ -1,7 +1,7 @@
 """Benchmark of the writing simulation: speed (real-time rate) and how well each robot writes.
 
     python bench/simulate.py [--robots iiwa,panda,ur5e] [--digits 0-9] [--repeats 1]
-                             [--tip-speed M_S] [--height-mm MM] [--kp KP]
+                             [--tip-speed M_S] [--height-mm MM] [--kp KP] [--no-record]
 
 For each robot: the one-off setup (planner, simulation diagram) once, then for each digit
 (the s-MNIST generator's 301-sample pen paths, seed 0) a plan and ``repeats`` simulations.
@@ -12,6 +12,9 @@ kinematics) and the measure time (ink DTW), then the tracking figures of
 :func:`robots.simulate.measure`; per robot the medians and the worst values. The acceptance
 thresholds of the issue (tip error 0.5 mm rms / 2 mm max, contact >= 99 % of pen-down time and
 <= 0.1 % of pen-up time, every stroke drawn, ink DTW <= 0.5 mm) are checked at the end.
+Unless ``--no-record``, every run is also replayed into ``recording.html`` and ``drawing.png``
+(in a temporary folder): their sizes and times are printed per robot (medians).
+It first prints the import time of the simulation and replay modules (Drake included).
 """
 
 from __future__ import annotations
@@ -21,18 +24,24 @@ import math
 import os
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+_t_import = time.perf_counter()
+from robots.replay import draw_picture, ink_on_paper_mm, planned_on_paper_mm, record_html  # noqa: E402
+from robots.simulate import SimSettings, Simulator, measure  # noqa: E402
+
+_IMPORT_S = time.perf_counter() - _t_import
+
 import numpy as np  # noqa: E402
 
 from handwriting.digits import digit_trajectory  # noqa: E402
 from planners.planner import Planner  # noqa: E402
 from robots.registry import get_robot, robot_names  # noqa: E402
-from robots.simulate import SimSettings, Simulator, measure  # noqa: E402
 
 
 def _digits(text: str) -> list[int]:
@@ -50,7 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tip-speed", type=float, default=None, help="pen-tip speed limit (m/s), default none")
     ap.add_argument("--height-mm", type=float, default=None, help="digit height (default: each robot's)")
     ap.add_argument("--kp", type=float, default=None, help="controller kp (kd = 2 sqrt(kp))")
+    ap.add_argument("--no-record", action="store_true", help="skip recording.html and drawing.png")
     args = ap.parse_args(argv)
+    print(f"import robots.simulate + robots.replay (pydrake, cv2): {_IMPORT_S:.2f} s")
+    out_dir = Path(tempfile.mkdtemp(prefix="bench-simulate-"))
     rng = np.random.default_rng(0)
     paths = {d: digit_trajectory(d, rng) for d in range(10)}
     digits = _digits(args.digits)
@@ -68,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         print("digit  dur_s  wall_s  cpu_s  rt_wall  rt_cpu  post_s  meas_s | joint_rms  tip_rms  tip_max  "
               "ink_dtw  down     up       strokes  F_mean  F_max")
         rows = []
+        rec: list[tuple[float, float, float, float, float]] = []
         for d in digits:
             plan = planner.plan([paths[d]], height_m=height, tip_speed_limit=args.tip_speed)
             traj = plan.trajectory
@@ -83,6 +96,14 @@ def main(argv: list[str] | None = None) -> int:
             t_meas = time.perf_counter() - tm
             sim_t = float(res.times[-1])
             rows.append((d, traj.duration, wall, cpu, sim_t / wall, sim_t / cpu, res.post_time_s, t_meas, m))
+            if not args.no_record:
+                tr = time.perf_counter()
+                info = record_html(spec, res, out_dir / f"{name}-{d}.html")
+                t_html = time.perf_counter() - tr
+                tp = time.perf_counter()
+                draw_picture(np.zeros((40, 40)), paths[d], ink_on_paper_mm(res, spec), out_dir / f"{name}-{d}.png",
+                             planned_on_paper=planned_on_paper_mm(res, spec))
+                rec.append((info.size_bytes / 1e6, t_html, info.write_s, time.perf_counter() - tp, info.frames))
             print(f"{d:5d}  {traj.duration:5.2f}  {wall:6.3f}  {cpu:5.3f}  {sim_t / wall:6.2f}x  {sim_t / cpu:5.2f}x  "
                   f"{res.post_time_s:6.3f}  {t_meas:6.3f} | {m.joint_rms_rad:9.2e}  {m.tip_rms_mm:7.4f}  "
                   f"{m.tip_max_mm:7.4f}  {m.ink_dtw_mm:7.4f}  {m.down_contact_fraction:.5f}  "
@@ -108,7 +129,14 @@ def main(argv: list[str] | None = None) -> int:
               f"tip rms {max(m.tip_rms_mm for m in ms):.4f} mm, tip max {max(m.tip_max_mm for m in ms):.4f} mm, "
               f"ink DTW {max(m.ink_dtw_mm for m in ms):.4f} mm, down contact {min(m.down_contact_fraction for m in ms):.5f}, "
               f"up contact {max(m.up_contact_fraction for m in ms):.5f}, joint max {max(m.joint_max_rad for m in ms):.2e} rad")
+        if rec:
+            print(f"recording.html: {med(r[0] for r in rec):.2f} MB, {med(r[4] for r in rec):.0f} frames, "
+                  f"{med(r[1] for r in rec):.3f} s in all (StaticHtml + write {med(r[2] for r in rec):.3f} s); "
+                  f"drawing.png {med(r[3] for r in rec):.3f} s (medians)")
     print()
+    for f in out_dir.iterdir():
+        f.unlink()
+    out_dir.rmdir()
     if failures:
         print("FAILED the issue's thresholds:\n  " + "\n  ".join(failures))
         return 1

@@ -22,14 +22,18 @@ The Drake diagram (built once per robot and settings by :class:`Simulator`, reus
   ``u = J^+ (-n, -n)`` moves both the tip and the pen's top (the flange) along ``-n`` (``J``:
   stacked 6 x n translational Jacobian of the two points, Drake's
   ``CalcJacobianTranslationalVelocity``; ``n``: paper normal), so the pen stays perpendicular,
-  and ``r(t)`` is a C2 ramp (quintic smoothstep over ``press_ramp_s``) that rises from 0 at
-  each planned pen-down event and falls back to 0 at the matching pen-up event. Because the
-  planned path comes to rest on the paper at every pen event, the tip touches the paper when
-  the plan says so, and lifts off when it says so, within a few milliseconds. The offset is
-  applied in joint space on the 1 ms grid (with its exact time derivatives for the velocity
-  and acceleration references); ``joints.csv`` / ``path.csv`` keep the on-paper plan. Joint
-  tracking errors are measured against the commanded (pressed) trajectory; tip errors against
-  the planned on-paper path, in the plane of the paper.
+  and ``r(t)`` is a C2 ramp (quintic smoothstep over ``press_ramp_s``) that presses in at each
+  planned pen-down event and releases at the matching pen-up event. The planned path comes
+  to rest on the paper at every pen event; the ramp is timed around it
+  (:meth:`Simulator.commands`) so that the contact force passes the ink threshold at the
+  planned pen-down sample and falls below it at the planned pen-up sample. The offset is
+  applied in joint space on the 1 ms grid; ``joints.csv`` / ``path.csv`` keep the on-paper
+  plan. Joint tracking errors are measured against the commanded (pressed) trajectory, tip
+  errors against the planned on-paper path, in the plane of the paper.
+* References: the controller is given the commanded positions and their finite differences at
+  the control rate (:func:`discrete_references`), which the discrete plant follows exactly in
+  free motion; any tracking error is then physics (contact force, friction), not
+  discretisation.
 * Ink: the tip's track (Drake forward kinematics of the simulated joints) while the normal
   contact force (from the plant's contact results, every step) exceeds ``ink_force_n``.
 
@@ -41,7 +45,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable, Protocol, Sequence
 
 import numpy as np
