@@ -631,9 +631,9 @@ class Simulator:
         threshold's (``ink_force_n / stiffness``) at the first pen-down sample and three times
         it at the last one (as far as the ramp's slope allows), but at most 0.6 times it at the
         pen-up samples before a stroke and 1.0 times it after one (on release, dissipation and
-        the arm's upward lag lower the force) (the planned tip rises off
-        the paper there): the pen touches and leaves the paper when the plan says so, within a
-        step.
+        the arm's upward lag lower the force). The planned tip's own height above the paper at
+        those pen-up samples (it is still landing, or already rising) is taken into account.
+        So the pen touches and leaves the paper when the plan says so, within a step.
 
         Parameters
         ----------
