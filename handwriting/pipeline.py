@@ -320,7 +320,6 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
         if cfg.simulate:
             from robots.replay import draw_picture, record_html
 
-            ink_paper = sim_result.ink_on_paper(spec) if hasattr(sim_result, "ink_on_paper") else None
             draw_picture(picture, strokes_img, sim_result, spec, tmp / "drawing.png")
             if cfg.record:
                 if cfg.verbose:
@@ -329,7 +328,6 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
                 record_html(spec, sim_result, tmp / "recording.html")
                 if cfg.verbose:
                     sys.stderr.write(f" {time.perf_counter() - t_rec0:.2f} s\n")
-            del ink_paper
         st.times["record"] = time.perf_counter() - t_rec0 if cfg.simulate else 0.0
 
         timing = {k: float(st.times.get(k, 0.0)) for k in
