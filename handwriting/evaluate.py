@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
-from handwriting.errors import DatasetError, HandwriteError, OutputError
+from handwriting.errors import DatasetError, OutputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from handwriting.models import HandwritingModel
@@ -556,6 +556,15 @@ def evaluate_parser(parser_cls: type) -> Any:
     return p
 
 
+def training_seeds(model: "HandwritingModel") -> set[int]:
+    """Seeds of the s-MNIST data a model was trained on, from its file's description."""
+    out: set[int] = set()
+    for src in (model.info.get("data") or {}).get("sources", []):
+        if src.get("variant", src.get("generated")) == "s-mnist" and src.get("seed") is not None:
+            out.add(int(src["seed"]))
+    return out
+
+
 def _check_png_target(path: Path) -> None:
     if path.is_dir():
         raise OutputError(f"figure path {str(path)!r} is a folder, expected a file")
@@ -580,6 +589,10 @@ def cli_evaluate(argv: Sequence[str], parser_cls: type) -> int:
     from handwriting.progress import Progress
 
     model = load_model(args.model)
+    seen = training_seeds(model)
+    if args.seed in seen and "s-mnist" in args.sets:
+        print(f"handwrite: warning: seed {args.seed} also generated this model's training digits; "
+              "the s-mnist test set then repeats training samples", file=sys.stderr)
     t0 = time.perf_counter()
     results: dict[str, SetResult] = {}
     with Progress(len(args.sets) + (args.real is not None), "evaluate") as bar:

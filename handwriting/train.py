@@ -63,6 +63,7 @@ __all__ = [
     "augment_batch",
     "load_training_data",
     "train",
+    "model_from_checkpoint",
     "cli_train",
 ]
 
@@ -742,6 +743,33 @@ def train(
     }
     model = HandwritingModel(net, cfg.arch, cfg.arch_kwargs(), scaler, dcfg, info)
     return TrainResult(model, history, best_epoch, best_val, seconds, stopped_early)
+
+
+def model_from_checkpoint(path: Path | str) -> HandwritingModel:
+    """The best-validation weights of a (possibly still running) training checkpoint.
+
+    Raises
+    ------
+    ModelError
+        Missing or unreadable checkpoint.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ModelError(f"checkpoint {str(p)!r} does not exist")
+    try:
+        ck = torch.load(p, map_location="cpu", weights_only=True)
+        cfg = TrainConfig.from_dict(ck["config"])
+        net = build_network(cfg.arch, **cfg.arch_kwargs())
+        net.load_state_dict(ck["best_state"])
+        scaler = ParamScaler.from_dict(ck["scaler"])
+    except ModelError:
+        raise
+    except Exception as exc:  # noqa: BLE001
+        raise ModelError(f"checkpoint {str(p)!r} cannot be read ({type(exc).__name__})") from None
+    for q in net.parameters():
+        q.requires_grad_(False)
+    info = {"checkpoint": {"epoch": int(ck["epoch"]), "best_epoch": int(ck["best_epoch"]), "best_val": float(ck["best_val"])}}
+    return HandwritingModel(net, cfg.arch, cfg.arch_kwargs(), scaler, dmpmod.DEFAULT, info)
 
 
 # --------------------------------------------------------------------------------------------

@@ -38,10 +38,15 @@ def _cfg(**kw) -> TrainConfig:
 # ------------------------------------------------------------------------------------ training
 
 
-@pytest.mark.parametrize("arch,loss", [("cimednet", "trajectory"), ("imednet", "both"), ("cimednet", "params")])
-def test_short_training_reduces_the_error(tmp_path, arch, loss):
+@pytest.mark.parametrize(
+    "arch,pooling,loss",
+    [("cimednet", True, "trajectory"), ("imednet", True, "both"), ("cimednet", True, "params"), ("cimednet", False, "trajectory")],
+    ids=["cimednet-trajectory", "imednet-both", "cimednet-params", "cimednet-unpooled"],
+)
+def test_short_training_reduces_the_error(tmp_path, arch, pooling, loss):
     hidden = [64, 20, 35] if arch == "imednet" else None
-    res = train(_cfg(arch=arch, loss=loss, hidden=hidden, epochs=8, lr=3e-3), run_dir=tmp_path, progress=False, log=lambda s: None)
+    cfg = _cfg(arch=arch, pooling=pooling, loss=loss, hidden=hidden, epochs=8, lr=3e-3 if pooling else 1e-3)
+    res = train(cfg, run_dir=tmp_path, progress=False, log=lambda s: None)
     first, last = res.history[0], res.history[-1]
     # A network that learns nothing stays at the error of its first epoch (~5-8 px here).
     assert last["train_loss"] < 0.7 * first["train_loss"], (first, last)
