@@ -9,7 +9,7 @@
   strokes are cut into chunks of ``ink_chunk_s`` of simulated time, each chunk a flat ribbon
   (a triangle mesh ``ink_width_m`` wide, just above the paper) that is hidden at the start of
   the recording and shown from the time its last sample was inked. The planned pen-down path
-  can be shown as a thin line for comparison.
+  can be shown as a thin line for comparison (``show_plan``).
 * :func:`draw_picture` draws the input image with the predicted pen path over it (start
   marked) beside the simulated ink on the paper (mm, with the planned path), labelled, with
   OpenCV only.
@@ -151,7 +151,7 @@ def record_html(
     fps: float = 30.0,
     ink_width_m: float = 0.8e-3,
     ink_chunk_s: float = 0.05,
-    show_plan: bool = True,
+    show_plan: bool = False,
     camera: tuple[Sequence[float], Sequence[float]] | None = None,
     ink_rgba: tuple[float, float, float, float] = INK_RGBA,
 ) -> ReplayInfo:
@@ -171,7 +171,9 @@ def record_html(
     ink_chunk_s : float
         Simulated time covered by one ink mesh (the ink appears in steps this long).
     show_plan : bool
-        Also draw the planned pen-down path as a thin line just above the paper.
+        Also draw the planned pen-down path as a thin line on the paper. Off by default: a
+        WebGL line is at least a pixel wide at any distance and hides the (thinner on screen)
+        ink when the camera is far; drawing.png compares ink and plan.
     camera : ((x, y, z), (x, y, z)), optional
         Camera position and target in the world (m); default: a view of the writing area from
         the front right, the whole arm in view.
@@ -328,13 +330,18 @@ def _polyline(canvas: np.ndarray, pts: np.ndarray, color: tuple[int, int, int], 
 def draw_picture(
     image: np.ndarray,
     predicted_path_px: np.ndarray | Sequence[np.ndarray] | None,
-    ink_on_paper: Sequence[np.ndarray],
-    path: str | os.PathLike,
-    *,
+    ink_on_paper: Sequence[np.ndarray] | SimResult,
+    path: str | os.PathLike | RobotSpec,
+    *more: str | os.PathLike,
     planned_on_paper: Sequence[np.ndarray] | None = None,
     title: str | None = None,
 ) -> Path:
     """Write ``drawing.png``: the input with the predicted path, and the simulated ink.
+
+    Two call forms: ``draw_picture(image, predicted, ink_on_paper, path)`` with the ink as
+    arrays, or ``draw_picture(image, predicted, result, spec, path)`` with a
+    :class:`~robots.simulate.SimResult` and its robot, whose ink and planned pen-down path
+    (:func:`ink_on_paper_mm`, :func:`planned_on_paper_mm`) are then drawn.
 
     Parameters
     ----------
@@ -345,9 +352,10 @@ def draw_picture(
         The predicted pen path in the input image's pixels (x right, y down): a (N, 2) array
         (e.g. the 301-point DMP roll-out mapped to the input image) or a list of strokes.
         Drawn in red over the image, its start marked with a green dot.
-    ink_on_paper : sequence of np.ndarray
+    ink_on_paper : sequence of np.ndarray, or SimResult
         The simulated ink strokes (M_i, 2) in paper coordinates (mm; u right, v up), e.g.
         :func:`ink_on_paper_mm`. Drawn dark blue on a white sheet with a 10 mm scale bar.
+        Or the simulated run itself (then ``path`` is its RobotSpec and the file comes next).
     path : str or PathLike
         The PNG file (its folder must exist); written atomically.
     planned_on_paper : sequence of np.ndarray, optional
@@ -359,6 +367,15 @@ def draw_picture(
     -------
     Path
     """
+    if isinstance(ink_on_paper, SimResult):
+        if not isinstance(path, RobotSpec) or len(more) != 1:
+            raise TypeError("draw_picture(image, predicted, result, spec, path): a SimResult comes with its RobotSpec")
+        spec, result, path = path, ink_on_paper, more[0]
+        ink_on_paper = ink_on_paper_mm(result, spec)
+        if planned_on_paper is None:
+            planned_on_paper = planned_on_paper_mm(result, spec)
+    elif more or isinstance(path, RobotSpec):
+        raise TypeError("draw_picture(image, predicted, ink_on_paper, path): too many arguments")
     src = _as_bgr(image)
     pred = _as_strokes(predicted_path_px)
     ink = _as_strokes(list(ink_on_paper))
@@ -367,7 +384,8 @@ def draw_picture(
     # Left: the input, scaled to fit the panel (nearest neighbour keeps small images crisp).
     h, w = src.shape[:2]
     s = (_PANEL - 20) / max(h, w)
-    big = cv2.resize(src, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_NEAREST)
+    big = cv2.resize(src, (max(1, round(w * s)), max(1, round(h * s))),
+                     interpolation=cv2.INTER_NEAREST if s >= 1.0 else cv2.INTER_AREA)
     left = np.full((_PANEL, _PANEL, 3), 235, np.uint8)
     oy, ox = (_PANEL - big.shape[0]) // 2, (_PANEL - big.shape[1]) // 2
     left[oy : oy + big.shape[0], ox : ox + big.shape[1]] = big
@@ -404,7 +422,7 @@ def draw_picture(
     cv2.line(right, (16, _PANEL - 16), (16 + int(round(bar)), _PANEL - 16), (30, 30, 30), 2)
     cv2.putText(right, "10 mm", (16, _PANEL - 24), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (30, 30, 30), 1, cv2.LINE_AA)
     cv2.rectangle(right, (0, 0), (_PANEL - 1, _PANEL - 1), (200, 200, 200), 1)
-    right = _label(right, f"simulated ink ({len(ink)} strokes; plan: red)")
+    right = _label(right, f"simulated ink ({len(ink)} stroke{'' if len(ink) == 1 else 's'}; plan: red)")
 
     gap = np.full((left.shape[0], 12, 3), 255, np.uint8)
     out = np.hstack([left, gap, right])

@@ -105,11 +105,12 @@ def _commands(html: str) -> list[dict]:
 def test_ink_appears_as_it_is_drawn(tmp_path):
     spec, _, res = _run()
     out = tmp_path / "recording.html"
-    info = record_html(spec, res, out, fps=30.0)
+    info = record_html(spec, res, out, fps=30.0, show_plan=True)
     cmds = _commands(out.read_text())
     objects = {c["path"] for c in cmds if c["type"] == "set_object"}
     ink_paths = sorted(p for p in objects if p.startswith("/ink/"))
     assert len(ink_paths) == info.ink_chunks
+    assert {"/plan/stroke_000", "/plan/stroke_001"} <= objects
     assert any("paper_visual" in p for p in objects) and any("pen_barrel" in p for p in objects)
     (anim,) = [c for c in cmds if c["type"] == "set_animation"]
     assert anim["options"]["play"] is True
@@ -180,6 +181,12 @@ def test_draw_picture(tmp_path):
     assert int(np.sum((left[..., 1] > 140) & (left[..., 2] < 90) & (left[..., 0] < 90))) > 40
     blue = (right[..., 0] > 100) & (right[..., 1] < 60) & (right[..., 2] < 40)
     assert blue.sum() > 500
+    # The run itself may be given with its robot; a large float image is scaled down.
+    big = cv2.resize(image, (400, 400)).astype(np.float32) / 255.0
+    draw_picture(big, [s * 10 for s in strokes], res, spec, tmp_path / "run.png", title="from the run")
+    assert cv2.imread(str(tmp_path / "run.png")).shape == img.shape
+    with pytest.raises(TypeError):
+        draw_picture(image, strokes, res, tmp_path / "x.png")
     # Colour RGBA input (dark ink on light paper) and a float image work too.
     rgba = np.dstack([255 - image] * 3 + [np.full_like(image, 255)])
     draw_picture(rgba, np.concatenate(strokes), ink, tmp_path / "rgba.png")
