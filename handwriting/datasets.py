@@ -380,6 +380,7 @@ def make_dataset(
     rc_snr_db: float = RC_SNR_DB,
     chunk: int = 1000,
     augment: float = 0.0,
+    workers: int = 1,
 ) -> Dataset:
     """Generate one of the five sets, or the ``human`` set.
 
@@ -404,6 +405,9 @@ def make_dataset(
         ``human`` only: the share of samples whose network input gets one of the paper's noise
         models (:data:`AUGMENT_VARIANTS`, drawn uniformly per sample, like
         :func:`apply_variant_noise`); the rest stay clean. Default 0.
+    workers : int >= 1
+        ``human`` only: processes that generate chunks in parallel (each sample has its own
+        random stream, so the result does not depend on it). Default 1.
 
     Returns
     -------
@@ -415,7 +419,7 @@ def make_dataset(
     ------
     DatasetError
         Unknown variant, ``per_digit`` < 1, negative seed, a style of the wrong kind, an
-        ``augment`` outside [0, 1] or given for a paper set.
+        ``augment`` outside [0, 1], ``workers`` < 1, or either given for a paper set.
     """
     vi = _variant_index(variant)
     seed = _check_seed(seed)
@@ -426,14 +430,17 @@ def make_dataset(
     if not (isinstance(augment, (int, float, np.floating, np.integer)) and not isinstance(augment, bool)
             and 0.0 <= float(augment) <= 1.0):
         raise DatasetError(f"augment must be a fraction in [0, 1], got {augment!r}")
+    if isinstance(workers, (bool, np.bool_)) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise DatasetError(f"workers must be a positive integer, got {workers!r}")
     if variant == HUMAN_VARIANT:
         from handwriting.human_digits import HumanStyle
 
         if style is not None and not isinstance(style, HumanStyle):
             raise DatasetError(f"the human variant takes a HumanStyle, got {type(style).__name__}")
-        return _make_human(int(per_digit), seed, vi, style, progress, float(augment), rc_snr_db, chunk)
-    if float(augment) != 0.0:
-        raise DatasetError(f"augment applies to the {HUMAN_VARIANT!r} variant only, not {variant!r}")
+        return _make_human(int(per_digit), seed, vi, style, progress, float(augment), rc_snr_db, chunk,
+                           int(workers))
+    if float(augment) != 0.0 or workers != 1:
+        raise DatasetError(f"augment and workers apply to the {HUMAN_VARIANT!r} variant only, not {variant!r}")
     if style is not None and not isinstance(style, DigitStyle):
         raise DatasetError(f"the {variant!r} variant takes a DigitStyle, got {type(style).__name__}")
     style = style or DigitStyle()
@@ -461,35 +468,56 @@ def make_dataset(
 
 
 def _make_human(per_digit: int, seed: int, vi: int, style: HumanStyle | None, progress: bool, augment: float,
-                rc_snr_db: float, chunk: int) -> Dataset:
+                rc_snr_db: float, chunk: int, workers: int = 1) -> Dataset:
     """``make_dataset("human", ...)`` (arguments checked by the caller)."""
-    from handwriting.human_digits import human_samples
-
     n = 10 * per_digit
     labels = np.tile(np.arange(10, dtype=np.int64), per_digit)
-    index = np.repeat(np.arange(per_digit, dtype=np.int64), 10)
     images = np.empty((n, IMAGE_SIZE, IMAGE_SIZE), dtype=np.float32)
     trajs = np.empty((n, N_SAMPLES, 2), dtype=np.float32)
     params = np.empty((n, _N_PARAMS), dtype=np.float32)
     step = max(1, int(chunk))
+    if workers > 1:  # smaller chunks keep both processes busy to the end
+        step = max(1, min(step, -(-n // (4 * workers))))
+    jobs = [(lo, min(n, lo + step)) for lo in range(0, n, step)]
+    args = [(seed, vi, lo, hi, style, augment, rc_snr_db) for lo, hi in jobs]
     with Progress(n, f"dataset {HUMAN_VARIANT}", enabled=None if progress else False) as bar:
-        for lo in range(0, n, step):
-            hi = min(n, lo + step)
-            seeds = [np.random.SeedSequence(seed, spawn_key=(vi, int(d), int(i)))
-                     for d, i in zip(labels[lo:hi], index[lo:hi])]
-            hs = human_samples(labels[lo:hi], seeds, style)
-            trajs[lo:hi] = hs.trajectories
-            params[lo:hi] = _dmp.fit(trajs[lo:hi], method=DMP_FIT_METHOD)
-            imgs = hs.inputs
-            if augment > 0.0:
-                for k, ss in enumerate(seeds):
-                    rng = np.random.default_rng(child_seed(ss, 3))
-                    if rng.random() < augment:
-                        v = AUGMENT_VARIANTS[int(rng.integers(len(AUGMENT_VARIANTS)))]
-                        imgs[k] = apply_variant_noise(v, imgs[k], rng, rc_snr_db=rc_snr_db)
-            images[lo:hi] = imgs
-            bar.update(hi - lo)
+        if workers == 1 or len(jobs) == 1:
+            results = map(_human_chunk, args)
+        else:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+            results = pool.map(_human_chunk, args)
+        try:
+            for (lo, hi), (imgs, tr, par) in zip(jobs, results):
+                images[lo:hi], trajs[lo:hi], params[lo:hi] = imgs, tr, par
+                bar.update(hi - lo)
+        finally:
+            if workers > 1 and len(jobs) > 1:
+                pool.shutdown(cancel_futures=True)
     return Dataset(images, trajs, labels, params, HUMAN_VARIANT, seed)
+
+
+def _human_chunk(job: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Samples ``lo .. hi - 1`` of the human set: (images, float32 trajectories, float32 DMPs)."""
+    from handwriting.human_digits import human_samples
+
+    seed, vi, lo, hi, style, augment, rc_snr_db = job
+    j = np.arange(lo, hi)
+    labels, index = j % 10, j // 10
+    seeds = [np.random.SeedSequence(seed, spawn_key=(vi, int(d), int(i))) for d, i in zip(labels, index)]
+    hs = human_samples(labels, seeds, style)
+    trajs = hs.trajectories.astype(np.float32)
+    params = _dmp.fit(trajs, method=DMP_FIT_METHOD).astype(np.float32)
+    imgs = hs.inputs
+    if augment > 0.0:
+        for k, ss in enumerate(seeds):
+            rng = np.random.default_rng(child_seed(ss, 3))
+            if rng.random() < augment:
+                v = AUGMENT_VARIANTS[int(rng.integers(len(AUGMENT_VARIANTS)))]
+                imgs[k] = apply_variant_noise(v, imgs[k], rng, rc_snr_db=rc_snr_db)
+    return imgs, trajs, params
 
 
 # --------------------------------------------------------------------------------------------

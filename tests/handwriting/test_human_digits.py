@@ -376,6 +376,13 @@ def test_make_dataset_human_deterministic_subset_and_dmp_fit():
     np.testing.assert_allclose(ds.dmp, dmp.fit(ds.trajectories, method=DS.DMP_FIT_METHOD), atol=1e-5)
 
 
+def test_make_dataset_human_same_in_parallel():
+    one = DS.make_dataset("human", per_digit=3, seed=6, augment=0.5)
+    two = DS.make_dataset("human", per_digit=3, seed=6, augment=0.5, workers=2)
+    for k in ("images", "trajectories", "labels", "dmp"):
+        assert getattr(two, k).tobytes() == getattr(one, k).tobytes()
+
+
 def test_make_dataset_human_augment():
     clean = DS.make_dataset("human", per_digit=8, seed=2)
     noisy = DS.make_dataset("human", per_digit=8, seed=2, augment=0.5)
@@ -394,6 +401,11 @@ def test_make_dataset_human_bad_options():
         DS.make_dataset("s-mnist", per_digit=1, seed=0, style=H.HumanStyle())
     with pytest.raises(DatasetError, match="augment"):
         DS.make_dataset("s-mnist", per_digit=1, seed=0, augment=0.5)
+    with pytest.raises(DatasetError, match="workers"):
+        DS.make_dataset("s-mnist", per_digit=1, seed=0, workers=2)
+    for bad in (0, 1.5, True):
+        with pytest.raises(DatasetError, match="workers"):
+            DS.make_dataset("human", per_digit=1, seed=0, workers=bad)
     for bad in (1.5, -0.1, True, "0.5"):
         with pytest.raises(DatasetError, match="augment"):
             DS.make_dataset("human", per_digit=1, seed=0, augment=bad)
