@@ -479,8 +479,8 @@ class HumanStyle:
         Random rotation, uniform in +- this.
     shear : float
         Random shear ``x += shear * (centre_y - y)`` uniform in +- this, on top of each
-        shape's own slant (uniform slant of the shapes: ``N(0.1, 0.1)`` clipped to
-        [-0.15, 0.35]).
+        shape's own slant (a writer's slant, drawn in :func:`human_control_points` from
+        ``N(0.1, 0.1)`` clipped to [-0.15, 0.35]: mostly leaning right).
     scale : (low, high)
         Independent scale of x and of y.
     translate_px : float
