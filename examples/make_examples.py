@@ -151,7 +151,7 @@ def pen_stroke(shape: tuple[int, int], path: np.ndarray, widths: np.ndarray | fl
 
 
 def number_page(digits: list[int] | tuple[int, ...], seed: int, *, height_px: float = 200.0,
-                sizes: list[float] | None = None, gaps: list[float] | None = None,
+                sizes: list[float] | None = None, gaps: list[float | str] | None = None,
                 baseline: list[float] | None = None, angles: list[float] | None = None,
                 pen_px: float | None = None, margin_px: float = 60.0,
                 paper: bool = True) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -168,9 +168,11 @@ def number_page(digits: list[int] | tuple[int, ...], seed: int, *, height_px: fl
         Nominal digit height (pen path) in page pixels.
     sizes : list of float, optional
         Each digit's height as a multiple of ``height_px`` (default 1).
-    gaps : list of float, optional
+    gaps : list of float or "touch", optional
         ``len(digits) - 1`` gaps between consecutive digits' pen paths, in multiples of
-        ``height_px`` (default 0.25); a negative gap makes the pair overlap (touch).
+        ``height_px`` (default 0.25); a negative gap makes the pair overlap; ``"touch"`` moves
+        the second digit just close enough for the two inks to touch (their pen paths come
+        within 0.7 pen widths of each other).
     baseline : list of float, optional
         Each digit's vertical offset (down) in multiples of ``height_px`` (default 0).
     angles : list of float, optional
@@ -202,11 +204,20 @@ def number_page(digits: list[int] | tuple[int, ...], seed: int, *, height_px: fl
            for i, (d, s, a) in enumerate(zip(digits, sizes, angles))]
     paths, x = [], 0.0
     for i, p in enumerate(raw):
-        if i:
-            x += gaps[i - 1] * height_px - p[:, 0].min()
+        dy = baseline[i] * height_px
+        if i == 0:
+            q = p + [-p[:, 0].min(), dy]
+        elif gaps[i - 1] == "touch":
+            prev = paths[-1]
+            shift = x + pen - p[:, 0].min()
+            while True:
+                q = p + [shift, dy]
+                d = np.sqrt(((prev[:, None, :] - q[None, :, :]) ** 2).sum(-1)).min()
+                if d <= 0.7 * pen or shift < x - np.ptp(p[:, 0]):
+                    break
+                shift -= 0.05 * pen
         else:
-            x = -p[:, 0].min()
-        q = p + [x, baseline[i] * height_px]
+            q = p + [x + float(gaps[i - 1]) * height_px - p[:, 0].min(), dy]
         x = q[:, 0].max()
         paths.append(q)
     allp = np.concatenate(paths)

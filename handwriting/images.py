@@ -34,11 +34,12 @@ arrays are scaled by their type's range (uint8 / 255, uint16 / 65535), float arr
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal, Union, overload
+from typing import Callable, Literal, Union, overload
 
 import cv2
 import numpy as np
@@ -66,6 +67,7 @@ __all__ = [
     "preprocess",
     "preprocess_details",
     "preprocess_digits",
+    "NumberSettings",
     "invert_affine",
     "map_points",
 ]
@@ -599,30 +601,35 @@ class _Ink:
     width: float = 0.0  # stroke width of the kept ink, work pixels
     bbox: tuple[int, int, int, int] = (0, 0, 0, 0)  # (x0, y0, x1, y1) of the kept ink, work px (exclusive end)
     axis_box: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # of the medial axis' pixel centres
+    columns: np.ndarray | None = None  # int (2, h): only ink with columns[0, y] <= x < columns[1, y] (cut digits)
+    area: int = 0  # kept ink pixels
 
     def keep(self, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
         """Kept ink (bool) in a window."""
         lab = self.labels[y0:y1, x0:x1]
-        if self.keep_lut is None:
-            return lab > 0
-        return self.keep_lut[lab]
+        out = lab > 0 if self.keep_lut is None else self.keep_lut[lab]
+        if self.columns is not None:
+            x = np.arange(x0, x1)[None, :]
+            out &= (x >= self.columns[0, y0:y1, None]) & (x < self.columns[1, y0:y1, None])
+        return out
 
     def soft(self, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
         """Ink strength in [0, 1] (1 at the ink's core) in a window; other components removed."""
         soft = np.minimum(self.ink[y0:y1, x0:x1] * np.float32(1.0 / self.level), np.float32(1.0))
-        if self.keep_lut is not None:
+        if self.keep_lut is not None or self.columns is not None:
             near = cv2.dilate(self.keep(y0, y1, x0, x1).astype(np.uint8), np.ones((3, 3), np.uint8))
             soft *= near
         return soft
 
-    def select(self, keep_lut: np.ndarray | None) -> "_Ink":
-        """The same ink restricted to the components in ``keep_lut``, measured."""
-        out = _Ink(self.ink, self.level, self.threshold, self.labels, keep_lut, self.polarity)
+    def select(self, keep_lut: np.ndarray | None, columns: np.ndarray | None = None) -> "_Ink":
+        """The same ink restricted to the components in ``keep_lut`` (and to ``columns``), measured."""
+        out = _Ink(self.ink, self.level, self.threshold, self.labels, keep_lut, self.polarity, columns=columns)
         h, w = self.labels.shape
         keep = out.keep(0, h, 0, w)
         cols, rows = np.flatnonzero(keep.any(axis=0)), np.flatnonzero(keep.any(axis=1))
         x0, y0, x1, y1 = int(cols[0]), int(rows[0]), int(cols[-1] + 1), int(rows[-1] + 1)
         out.bbox = (x0, y0, x1, y1)
+        out.area = int(np.count_nonzero(keep[y0:y1, x0:x1]))
         out.width, (rx0, ry0, rx1, ry1) = _medial(keep[y0:y1, x0:x1])
         out.axis_box = (x0 + rx0, y0 + ry0, x0 + rx1, y0 + ry1)
         return out
@@ -951,12 +958,93 @@ def preprocess_details(image: ImageSource, *, settings: PreprocessSettings | Non
     return _render(ink, s, work_to_input, dec.input_size, dec.name)
 
 
-def _group_digits(ink: _Ink, min_overlap: float = 0.5) -> list[np.ndarray]:
-    """Split the kept ink components into digits, left to right.
+@dataclass(frozen=True)
+class NumberSettings:
+    """How :func:`preprocess_digits` finds the digits of a written number.
+
+    Lengths are in units of the typical digit height ``H`` (the median ink height of the
+    pieces at least half as tall as the tallest) or width ``W`` (for a piece, the median ink
+    width of the other such pieces, at least ``min_width`` H, so that a row of narrow 1s does
+    not make every other digit look wide).
+
+    Attributes
+    ----------
+    min_overlap : float
+        Ink components whose column ranges overlap by this fraction of the narrower range are
+        one digit (a 5's detached bar, a 4 written in two strokes, a stroke broken in two).
+    fragment_height : float
+        A piece lower than this (in H) is a fragment: a broken-off bit of a digit, a dot or a dash.
+    fragment_gap : float
+        A fragment this close (in H, nearest ink to nearest ink) to a digit joins it; a
+        fragment farther from every digit is dropped (a decimal point, a dash).
+    split_width : float
+        A piece wider than this many W holds touching digits and is cut (with other digits
+        beside it to compare).
+    split_aspect : float
+        A piece alone in the image is cut when its ink is wider than this many times its own
+        height (MNIST's digits: median 0.75, 99.9th percentile 1.78).
+    lone_width : float
+        The expected width (in the piece's own height) of each digit of a lone piece that is cut.
+    min_width : float
+        Floor of W in H (see above).
+    cut_window : float
+        A cut is sought within +- this fraction of the expected digit width around the
+        expected place (see :func:`_split`).
+    min_part_height, min_part_width : float
+        Each digit cut from a piece is at least this tall and this wide (in H).
+    max_thickness : float
+        A piece whose thickest point (twice the largest distance from ink to paper) is more
+        than this fraction of its ink's longer side is a solid blob, not a digit (bold marker
+        digits are about 0.15, a blot where the pen rested about twice that; MNIST's digits:
+        median 0.21, largest of 10,000 0.55).
+    filled_hole : float
+        A piece whose enclosed holes differ from the paper by more than this fraction of the
+        ink's contrast is a solid blob (a 0's hole is paper).
+    min_hole : float
+        Only holes with at least this fraction of the ink's area count for ``filled_hole``
+        (a bold digit's small loop may fill in).
+    max_length : float
+        A piece whose ink, traced at its stroke width, is longer than this many times its
+        longer side is a tangle (noise), not a digit (an 8 is about 3.5; MNIST's largest of
+        10,000: 6.9).
+    line_width : float
+        A piece whose ink spreads less than this many stroke widths across its main direction
+        (``sqrt(12 * minor variance)`` of the ink's pixels) is one straight stroke.
+    line_max_tilt_deg : float
+        A straight stroke is a digit (a 1) only if it leans at most this far from upright
+        (MNIST's straight strokes lean up to 56 deg).
+    min_flatness : float
+        A piece whose pen path is less tall than this many times its width is a flat mark
+        (an underline, a wave), not a digit.
+    """
+
+    min_overlap: float = 0.5
+    fragment_height: float = 0.5
+    fragment_gap: float = 0.12
+    split_width: float = 1.5
+    split_aspect: float = 1.8
+    lone_width: float = 0.75
+    min_width: float = 0.5
+    cut_window: float = 0.35
+    min_part_height: float = 0.5
+    min_part_width: float = 0.15
+    max_thickness: float = 0.6
+    filled_hole: float = 0.6
+    min_hole: float = 0.25
+    max_length: float = 10.0
+    line_width: float = 2.0
+    line_max_tilt_deg: float = 60.0
+    min_flatness: float = 0.35
+
+
+DEFAULT_NUMBER = NumberSettings()
+
+
+def _column_groups(ink: _Ink, min_overlap: float) -> list[np.ndarray]:
+    """The kept ink components grouped by their column ranges, left to right.
 
     Components whose column ranges overlap by at least ``min_overlap`` of the narrower range
-    belong to one digit (a 5's detached bar, a 4 written in two strokes). Returns one
-    component look-up table (bool (n,)) per digit.
+    belong to one group. Returns one component look-up table (bool (n,)) per group.
     """
     objects = find_objects(ink.labels)
     n = len(objects) + 1
@@ -981,14 +1069,240 @@ def _group_digits(ink: _Ink, min_overlap: float = 0.5) -> list[np.ndarray]:
     return luts
 
 
+def _typical(pieces: list[_Ink], ns: NumberSettings) -> tuple[float, float]:
+    """Typical digit height H and width W (work px) of the pieces (see :class:`NumberSettings`)."""
+    hs = np.array([p.bbox[3] - p.bbox[1] for p in pieces], float)
+    ws = np.array([p.bbox[2] - p.bbox[0] for p in pieces], float)
+    tall = hs >= 0.5 * hs.max()
+    H = float(np.median(hs[tall]))
+    return H, max(float(np.median(ws[tall])), ns.min_width * H)
+
+
+def _merge_fragments(ink: _Ink, pieces: list[_Ink], ns: NumberSettings) -> list[_Ink]:
+    """Join fragments to the digit they broke off from; drop fragments far from every digit."""
+    H, _ = _typical(pieces, ns)
+    small = [p.bbox[3] - p.bbox[1] < ns.fragment_height * H for p in pieces]
+    if not any(small) or all(small):
+        return pieces
+    h, w = ink.labels.shape
+    big = [i for i, f in enumerate(small) if not f]
+    # distance (work px) from every pixel to each digit's ink
+    dists = {i: cv2.distanceTransform((~pieces[i].keep(0, h, 0, w)).astype(np.uint8), cv2.DIST_L2, 3) for i in big}
+    luts = {i: pieces[i].keep_lut.copy() for i in big}
+    for j, frag in enumerate(small):
+        if not frag:
+            continue
+        mask = pieces[j].keep(0, h, 0, w)
+        d, i = min((float(dists[i][mask].min()), i) for i in big)
+        if d <= ns.fragment_gap * H:
+            luts[i] |= pieces[j].keep_lut
+    return [ink.select(luts[i]) for i in big]
+
+
+def _seam(mask: np.ndarray, lo: int, hi: int, centre: float) -> tuple[float, np.ndarray]:
+    """The top-to-bottom path through ``mask`` (h, w) bool that crosses the least ink.
+
+    The path stays within columns ``[lo, hi)``; it moves straight down from one row to the
+    next and may run sideways within a row (crossing the ink it runs over): a 4-connected
+    path, so it cannot slip between the diagonal neighbours of an 8-connected stroke. Ties go
+    to the path nearest the column ``centre``.
+
+    Returns
+    -------
+    cost : float
+        Ink pixels crossed.
+    cut : np.ndarray
+        (h,) int, the path's column in each row (where it leaves the row): ink left of it is
+        on one side of the cut.
+    """
+    m = mask[:, lo:hi].astype(np.float64)
+    h, w = m.shape
+    idx = np.arange(w)
+    pen = 1e-3 * np.abs(idx - (centre - lo)) / max(w, 1)
+    step = 1e-4  # per sideways pixel: stay put where the choice is free
+
+    def sideways(c: np.ndarray, row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # best cost at each column after running sideways along the row, and where the run began
+        P = np.cumsum(row + step)
+        a = c - P
+        run = np.minimum.accumulate(a)
+        org = np.maximum.accumulate(np.where(a == run, idx, 0))
+        c1 = run + P
+        Q = np.cumsum((row + step)[::-1])[::-1]
+        b = (c - Q)[::-1]
+        runb = np.minimum.accumulate(b)
+        orgb = (w - 1) - np.maximum.accumulate(np.where(b == runb, idx, 0))
+        c2 = runb[::-1] + Q
+        right = c2 < c1
+        return np.where(right, c2, c1), np.where(right, orgb[::-1], org)
+
+    back = np.zeros((h, w), np.int64)
+    cost, _ = sideways(m[0] + pen, m[0])
+    for r in range(1, h):
+        cost, back[r] = sideways(cost + m[r] + pen, m[r])
+    j = int(np.argmin(cost))
+    total = float(cost[j])
+    cut = np.empty(h, np.int64)
+    cut[-1] = j
+    for r in range(h - 1, 0, -1):
+        j = int(back[r, j])
+        cut[r - 1] = j
+    return float(np.floor(total)), cut + lo
+
+
+def _split(piece: _Ink, k: int, height: float, ns: NumberSettings) -> list[_Ink] | None:
+    """Cut a piece that holds ``k`` touching digits, or None when it does not come apart.
+
+    Each cut is the top-to-bottom path crossing the least ink (:func:`_seam`) within
+    ``cut_window`` of a digit width around the expected place, so it follows the gap between
+    the digits where they overlap in columns. Every part must be at least ``min_part_height``
+    and ``min_part_width`` of the typical digit ``height`` (else the piece stays whole).
+    """
+    x0, y0, x1, y1 = piece.bbox
+    h = piece.labels.shape[0]
+    mask = piece.keep(y0, y1, x0, x1)
+    step = (x1 - x0) / k
+    cuts = []
+    for j in range(1, k):
+        e = j * step
+        lo, hi = int(max(1, e - ns.cut_window * step)), int(min(x1 - x0 - 1, e + ns.cut_window * step + 1))
+        if hi - lo < 1:
+            return None
+        _, cut = _seam(mask, lo, hi, e)
+        cuts.append(cut + x0)
+    parts = []
+    bounds = [np.full(y1 - y0, x0)] + cuts + [np.full(y1 - y0, x1)]
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        cols = np.empty((2, h), np.int64)
+        cols[0], cols[1] = x1, x0  # rows outside the piece: nothing
+        cols[0, y0:y1], cols[1, y0:y1] = a, b
+        if not np.any(mask & (np.arange(x0, x1)[None, :] >= a[:, None]) & (np.arange(x0, x1)[None, :] < b[:, None])):
+            return None
+        part = piece.select(piece.keep_lut, cols)
+        if part.bbox[3] - part.bbox[1] < ns.min_part_height * height or part.bbox[2] - part.bbox[0] < ns.min_part_width * height:
+            return None  # a tail or a sliver: not two digits side by side
+        parts.append(part)
+    return parts
+
+
+def _paper_level(grey: np.ndarray, ink: _Ink) -> float:
+    """Median grey level of the page away from the ink."""
+    h, w = grey.shape
+    near = cv2.dilate(ink.keep(0, h, 0, w).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    return float(np.median(grey[~near])) if (~near).any() else float(np.median(grey))
+
+
+def _not_a_digit(p: _Ink, ns: NumberSettings, grey: np.ndarray, paper: Callable[[], float]) -> str | None:
+    """Why a piece of ink is not digit-like, or None when it may be a digit.
+
+    ``grey`` is the work image (the ink's pixels), ``paper()`` its paper level.
+    """
+    x0, y0, x1, y1 = p.bbox
+    side = float(max(x1 - x0, y1 - y0))
+    mask = p.keep(y0, y1, x0, x1)
+    padded = np.pad(mask, 1).astype(np.uint8)
+    dt = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_5)
+    if 2.0 * float(dt.max()) > ns.max_thickness * side:
+        return "a solid blob"
+    # A large solid blob looks like a thick ring to the ink finder (its middle is taken for
+    # paper, since the paper level is a local median): its holes are as dark as its ink.
+    outside = padded.copy()
+    cv2.floodFill(outside, None, (0, 0), 2)
+    holes = (outside == 0)[1:-1, 1:-1]
+    if holes.sum() > ns.min_hole * p.area:
+        g = grey[y0:y1, x0:x1]
+        ink_level, hole_level = float(np.median(g[mask])), float(np.median(g[holes]))
+        level = paper()
+        if abs(hole_level - level) > ns.filled_hole * abs(ink_level - level):
+            return "a solid blob"
+    if p.area / max(p.width, 1.0) > ns.max_length * side:
+        return "a tangle of ink (noise)"
+    ys, xs = np.nonzero(mask)
+    cov = np.cov(np.stack([xs, ys]).astype(np.float64)) if len(xs) > 2 else np.zeros((2, 2))
+    evals, evecs = np.linalg.eigh(cov)
+    minor = math.sqrt(12.0 * max(float(evals[0]), 0.0))  # the width of a straight stroke
+    if minor < ns.line_width * max(p.width, 1.0):
+        major = evecs[:, 1]
+        tilt = math.degrees(math.atan2(abs(major[0]), abs(major[1])))  # from upright
+        if tilt > ns.line_max_tilt_deg:
+            return "a straight line that is not upright"
+    a0, b0, a1, b1 = p.axis_box
+    if max(b1 - b0, 0.0) < ns.min_flatness * max(a1 - a0, 0.0):
+        return "a flat mark"
+    return None
+
+
+def _find_digits(ink: _Ink, grey: np.ndarray, ns: NumberSettings, name: str, max_digits: int,
+                 scale: float) -> list[_Ink]:
+    """The digits of the ink (found on the work image ``grey``), left to right (see
+    :func:`preprocess_digits`); ``scale``: input image pixels per work pixel (for messages)."""
+
+    def where(p: _Ink) -> str:
+        return f"the ink at x = {p.bbox[0] * scale:.0f}-{p.bbox[2] * scale:.0f} px"
+
+    luts = _column_groups(ink, ns.min_overlap)
+    if len(luts) > max_digits:
+        raise NoDigitsError(
+            f"image {name} holds {len(luts)} separate pieces of ink, more than a number of "
+            f"{max_digits} digits"
+        )
+    pieces = [ink.select(lut) for lut in luts] if len(luts) > 1 else [ink]
+    pieces = _merge_fragments(ink, pieces, ns)
+    cache: list[float] = []
+
+    def paper() -> float:  # only needed for pieces with holes
+        if not cache:
+            cache.append(_paper_level(grey, ink))
+        return cache[0]
+
+    verdict: dict[int, str | None] = {}
+    # Whole pieces first: a blob or a long line must not be cut into digit-sized bits.
+    for p in pieces:
+        why = verdict[id(p)] = _not_a_digit(p, ns, grey, paper)
+        if why in ("a solid blob", "a straight line that is not upright"):
+            raise NoDigitsError(f"image {name} holds nothing digit-like: {where(p)} is {why}")
+    H, _ = _typical(pieces, ns)
+    out: list[_Ink] = []
+    for i, p in enumerate(pieces):
+        pw, ph = p.bbox[2] - p.bbox[0], p.bbox[3] - p.bbox[1]
+        if len(pieces) > 1:
+            W = _typical(pieces[:i] + pieces[i + 1:], ns)[1]  # the other digits' width
+            k = max(2, int(round(pw / W))) if pw > ns.split_width * W else 1
+        else:
+            k = max(2, int(round(pw / max(ns.lone_width * ph, 1.0)))) if pw > ns.split_aspect * ph else 1
+        if k > max_digits:
+            raise NoDigitsError(f"image {name} holds nothing digit-like: {where(p)} is a flat mark")
+        parts = _split(p, k, H if len(pieces) > 1 else float(p.bbox[3] - p.bbox[1]), ns) if k >= 2 else None
+        out.extend(parts if parts is not None else [p])
+    if len(out) > max_digits:
+        raise NoDigitsError(f"image {name} holds {len(out)} digits or more, more than a number of {max_digits} digits")
+    for p in out:
+        why = verdict[id(p)] if id(p) in verdict else _not_a_digit(p, ns, grey, paper)
+        if why is not None:
+            raise NoDigitsError(f"image {name} holds nothing digit-like: {where(p)} is {why}")
+    return out
+
+
 def preprocess_digits(image: ImageSource, *, settings: PreprocessSettings | None = None,
-                      max_digits: int = 12) -> list[Preprocessed]:
+                      max_digits: int = 12, number: NumberSettings | None = None) -> list[Preprocessed]:
     """Preprocess every digit of a written number, left to right.
 
-    The ink is found once for the whole image (as in :func:`preprocess`); its connected
-    components are grouped into digits by their column ranges (components overlapping by half
-    the narrower one's width are one digit), and each digit is scaled, centred and drawn on
-    its own, with its own transform to the input image's pixels.
+    The ink is found once for the whole image (as in :func:`preprocess`), then:
+
+    1. its connected components are grouped by their column ranges (components overlapping by
+       half the narrower one's width are one digit: a broken stroke, a 5's detached bar);
+    2. fragments (pieces less than half as tall as a typical digit) join the digit they come
+       within 0.12 digit heights of, or are dropped (a decimal point, a dash);
+    3. a piece 1.5 times as wide as the other digits (or, alone, 1.8 times as wide as tall)
+       holds touching digits: it is cut into ``round(width / typical width)`` digits, each cut
+       the top-to-bottom path crossing the least ink near the expected place (so it follows
+       the gap where the digits overlap in columns); a touching pair alone in an image, or a
+       pair with a narrow 1, is usually not wide enough to be cut;
+    4. every piece must look like a digit: not a solid blob, not a tangle of noise, not a
+       straight line unless upright (a 1), not a flat mark (:class:`NumberSettings`);
+
+    and each digit is scaled, centred and drawn on its own, with its own transform to the input
+    image's pixels. A single digit gives exactly what :func:`preprocess_details` gives.
 
     Parameters
     ----------
@@ -997,33 +1311,31 @@ def preprocess_digits(image: ImageSource, *, settings: PreprocessSettings | None
     settings : PreprocessSettings, optional
         As for :func:`preprocess`.
     max_digits : int
-        More separate pieces of ink than this is not a number.
+        A number has at most this many digits.
+    number : NumberSettings, optional
+        How digits are grouped, cut and checked.
 
     Returns
     -------
     list of Preprocessed
-        One per digit, ordered by the digit's left edge.
+        One per digit (at least one), ordered left to right.
 
     Raises
     ------
     NoDigitsError
-        More than ``max_digits`` separate pieces of ink.
+        Nothing digit-like (a blob, a line, noise, a flat mark), or more than ``max_digits``
+        digits or separate pieces of ink.
     BlankImageError
         No ink; and every error of :func:`read_image`.
     """
     s = settings or DEFAULT_SETTINGS
+    ns = number or DEFAULT_NUMBER
     dec = _decode(image, s, s.work_size)
     grey, work_to_input = _to_grey(dec, s, s.work_size)
     ink = _find_ink(grey, s, dec.name)
-    luts = _group_digits(ink)
-    if len(luts) > max_digits:
-        raise NoDigitsError(
-            f"image {dec.name} holds {len(luts)} separate pieces of ink, more than a number of "
-            f"{max_digits} digits"
-        )
-    if len(luts) == 1:  # one digit: exactly what preprocess gives
-        return [_render(ink, s, work_to_input, dec.input_size, dec.name)]
-    return [_render(ink.select(lut), s, work_to_input, dec.input_size, dec.name) for lut in luts]
+    scale = float(np.sqrt(abs(np.linalg.det(work_to_input[:2, :2]))))
+    found = _find_digits(ink, grey, ns, dec.name, max_digits, scale)
+    return [_render(p, s, work_to_input, dec.input_size, dec.name) for p in found]
 
 
 @overload
