@@ -22,13 +22,13 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Callable, Sequence
 
 import numpy as np
 
 from handwriting.errors import OutputError
 
-__all__ = ["RunConfig", "RunResult", "Pipeline", "run", "OUTPUT_FILES"]
+__all__ = ["RunConfig", "RunResult", "Pipeline", "run", "OUTPUT_FILES", "number_scale", "digit_windows", "slice_run"]
 
 OUTPUT_FILES = ("joints.csv", "path.csv", "dmp.json", "report.json", "recording.html", "drawing.png")
 
@@ -87,25 +87,34 @@ class RunResult:
         r = self.report
         tr = r["trajectory"]
         digits = r.get("digits") or []
+        n = len(digits)
+        labels = [str(d["label"]) for d in digits if d.get("label") is not None]
+        what = f"{n} digit{'s' if n != 1 else ''}" + (f" ({''.join(labels)})" if len(labels) == n and n else "")
         lines = [
-            f"{r['robot']}: wrote {len(digits)} digit{'s' if len(digits) != 1 else ''} "
-            f"({' '.join(str(d['label']) for d in digits)}) in {tr['duration_s']:.2f} s of motion; "
+            f"{r['robot']}: wrote {what}, {r['digit_height_mm']:.1f} mm tall, in {tr['duration_s']:.2f} s of motion; "
             f"limits used: velocity {tr['max_velocity_ratio']:.3f}, acceleration {tr['max_acceleration_ratio']:.3f}",
         ]
+        if r.get("scaled_down"):
+            lines.append(f"scaled down to fit the writing area (asked for {r['requested_digit_height_mm']:.1f} mm digits)")
         tk = r.get("tracking") or {}
         pen = r.get("pen") or {}
         if tk.get("tip_rms_mm") is not None:
+            sim = r.get("simulation") or {}
             lines.append(
                 f"tracking: tip {tk['tip_rms_mm']:.3f} mm rms / {tk['tip_max_mm']:.3f} mm max, "
                 f"ink vs plan DTW {tk['ink_dtw_mm']:.3f} mm, joints {tk['joint_rms_rad']:.2e} rad rms; "
                 f"strokes drawn {pen['strokes_drawn']}/{pen['strokes_planned']}, "
                 f"contact {100 * pen['down_contact_fraction']:.1f} % pen-down / "
                 f"{100 * pen['up_contact_fraction']:.2f} % pen-up"
+                + (f"; simulated {sim['real_time_rate']:.1f}x real time" if sim.get("real_time_rate") else "")
             )
+        else:
+            lines.append("no simulation (--no-sim): tracking and contact not measured")
         t = r["timing_s"]
         lines.append(
-            "time: " + ", ".join(f"{k} {t[k]:.2f} s" for k in ("setup", "preprocess", "predict", "ik", "retime",
-                                                                "simulate", "record", "total"))
+            "time: " + ", ".join(f"{k} {t[k]:.2f} s" for k in ("imports", "setup", "preprocess", "predict", "ik",
+                                                                "retime", "simulate", "record", "measure", "total")
+                                 if k in t)
         )
         lines.append(f"files: {self.out_dir}/ ({', '.join(p.name for p in self.files)})")
         return "\n".join(lines)
@@ -119,31 +128,49 @@ class _Stages:
         self.stream = stream or sys.stderr
         self.times: dict[str, float] = {}
 
-    def run(self, key: str, text: str, fn, *args, **kwargs):
+    def start(self, text: str) -> None:
         if self.verbose:
             self.stream.write(f"handwrite: {text} ...")
             self.stream.flush()
+
+    def end(self, text: str) -> None:
+        if self.verbose:
+            self.stream.write(f" {text}\n")
+            self.stream.flush()
+
+    def run(self, key: str, text: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        self.start(text)
         t0 = time.perf_counter()
-        out = fn(*args, **kwargs)
+        try:
+            out = fn(*args, **kwargs)
+        except BaseException:
+            self.end("failed")  # end the progress line: the error line must start a line
+            raise
         dt = time.perf_counter() - t0
         self.times[key] = self.times.get(key, 0.0) + dt
-        if self.verbose:
-            self.stream.write(f" {dt:.2f} s\n")
-            self.stream.flush()
+        self.end(f"{dt:.2f} s")
         return out
 
 
 def _check_out_dir(out: Path) -> None:
-    """Refuse an output path that is a file, or a folder that cannot be created or written."""
+    """Refuse an output path that is a file, or a folder that cannot be created or written.
+
+    Writability is tried, not inferred from permission bits (root ignores them; a read-only
+    file system does not): a temporary file is made and removed in the nearest existing folder.
+    """
     if out.exists() and not out.is_dir():
         raise OutputError(f"output path {str(out)!r} is a file, expected a folder")
     probe = out
-    while not probe.exists():
+    while not probe.exists() and probe != probe.parent:
         probe = probe.parent
     if not probe.is_dir():
         raise OutputError(f"cannot create output folder {str(out)!r}: {str(probe)!r} is not a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise OutputError(f"output folder {str(probe)!r} is not writable")
+    try:
+        fd, name = tempfile.mkstemp(prefix=".handwrite-probe-", dir=probe)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        raise OutputError(f"output folder {str(probe)!r} is not writable ({exc.strerror or exc})") from None
 
 
 def _json_default(o: Any) -> Any:
@@ -164,6 +191,94 @@ def _finite_or_none(x: Any) -> Any:
 
 def _write_json(path: Path, obj: Any) -> None:
     path.write_text(json.dumps(obj, indent=2, default=_json_default) + "\n")
+
+
+# --------------------------------------------------------------------------------------------
+# Layout and per-digit measures (pure array functions)
+# --------------------------------------------------------------------------------------------
+
+
+def number_scale(strokes_px: Sequence[np.ndarray], digit_height_m: float, area_size_m: tuple[float, float],
+                 fill: float = 0.9) -> tuple[float, bool]:
+    """One scale for all digits of a number: the median digit is ``digit_height_m`` tall.
+
+    Parameters
+    ----------
+    strokes_px : sequence of np.ndarray
+        Each digit's pen path (M_i, 2) in the input image's pixels (one frame for all).
+    digit_height_m : float
+        Height of the median digit's pen path on the paper (m).
+    area_size_m : (float, float)
+        Width and height of the writing area (m).
+    fill : float
+        The writing may take at most this fraction of the area's width and height.
+
+    Returns
+    -------
+    m_per_px : float
+        Metres per image pixel; the same for every digit, so relative sizes, baseline and
+        spacing stay as written.
+    scaled_down : bool
+        True when the number was made smaller than asked so that it fits.
+    """
+    heights = [float(np.ptp(np.asarray(s)[:, 1])) for s in strokes_px]
+    ref = float(np.median(heights)) if heights else 1.0
+    m_per_px = digit_height_m / max(ref, 1e-6)
+    span = np.ptp(np.concatenate([np.asarray(s) for s in strokes_px]), axis=0) * m_per_px
+    fit = min(1.0, fill * area_size_m[0] / max(span[0], 1e-12), fill * area_size_m[1] / max(span[1], 1e-12))
+    return m_per_px * fit, fit < 1.0
+
+
+def digit_windows(pen_down: np.ndarray, stroke_digit: Sequence[int], n_digits: int) -> list[tuple[int, int]]:
+    """Sample ranges ``[a, b)`` of a run that belong to each digit.
+
+    Parameters
+    ----------
+    pen_down : np.ndarray
+        (S,) bool, the plan's pen flag at each sample.
+    stroke_digit : sequence of int
+        For each pen-down run (stroke) in order, the digit it belongs to (non-decreasing).
+    n_digits : int
+
+    Returns
+    -------
+    list of (int, int)
+        Digit ``i`` owns its strokes and half of the pen-up time on each side (the first digit
+        from the start, the last to the end), so windows tile ``[0, S)``.
+    """
+    from robots.simulate import runs
+
+    r = runs(pen_down)
+    if len(r) != len(stroke_digit):
+        raise ValueError(f"{len(r)} pen-down runs but {len(stroke_digit)} strokes")
+    first = [min(a for (a, _), d in zip(r, stroke_digit) if d == i) for i in range(n_digits)]
+    last = [max(b for (_, b), d in zip(r, stroke_digit) if d == i) for i in range(n_digits)]
+    cuts = [0] + [(last[i] + first[i + 1]) // 2 for i in range(n_digits - 1)] + [len(pen_down)]
+    return [(cuts[i], cuts[i + 1]) for i in range(n_digits)]
+
+
+def slice_run(result: Any, a: int, b: int) -> Any:
+    """The part ``[a, b)`` of a :class:`robots.simulate.SimResult` (samples and the ink in it)."""
+    import dataclasses
+
+    t0, t1 = float(result.times[a]), float(result.times[b - 1])
+    ink, ink_t = [], []
+    for pts, ts in zip(result.ink, result.ink_times):
+        keep = (ts >= t0 - 1e-12) & (ts <= t1 + 1e-12)
+        if np.count_nonzero(keep) >= 1:
+            ink.append(pts[keep])
+            ink_t.append(ts[keep])
+    cut = {name: getattr(result, name)[a:b] for name in
+           ("times", "q", "q_cmd", "q_plan", "tip", "planned_tip", "contact_force", "in_contact", "pen_down")}
+    for name in ("v", "tau"):
+        if getattr(result, name) is not None:
+            cut[name] = getattr(result, name)[a:b]
+    return dataclasses.replace(result, ink=ink, ink_times=ink_t, **cut)
+
+
+# --------------------------------------------------------------------------------------------
+# The pipeline
+# --------------------------------------------------------------------------------------------
 
 
 class Pipeline:
@@ -191,15 +306,21 @@ class Pipeline:
         torch.set_num_threads(1)
         self.spec = get_robot(robot)
         self.model = load_model(model)
+        self.model_path = model
         self.planner = Planner(self.spec)
-        # Warm-up (one-off setup): the first forward pass and the first plan pay lazy
-        # initialisation inside torch, toppra and SciPy; the timed stages should not.
-        self.model.predict_dmp(np.zeros((1, 40, 40), np.float32))
+        # Warm-up (one-off setup): the first preprocess, forward pass, roll-out and plan pay
+        # lazy initialisation inside OpenCV, torch, toppra and SciPy; the timed stages should not.
         from planners.demo_paths import demo_digit
 
+        self.predict(np.stack([d.image for d in self.preprocess(_warm_page())]))
         self.planner.plan([demo_digit("1")])
         self.simulator = None
         if simulate:
+            self.build_simulator()
+
+    def build_simulator(self) -> None:
+        """Build the contact simulation (once)."""
+        if self.simulator is None:
             from robots.simulate import Simulator
 
             self.simulator = Simulator(self.spec)
@@ -207,89 +328,161 @@ class Pipeline:
     # ---- stages, each a function of plain values -------------------------------------------
 
     @staticmethod
-    def preprocess(image: Path | np.ndarray):
-        """The digits of the image, left to right: a list of ``Preprocessed``."""
-        from handwriting.images import preprocess_details, preprocess_digits
+    def preprocess(image: Path | np.ndarray) -> list[Any]:
+        """The digits of the image, left to right: a list of ``Preprocessed`` (at least one).
 
-        digits = preprocess_digits(image)
-        return digits if digits else [preprocess_details(image)]
+        Raises NoDigitsError when nothing digit-like is found, and the errors of
+        :func:`handwriting.images.read_image`.
+        """
+        from handwriting.images import preprocess_digits
+
+        return preprocess_digits(image)
 
     def predict(self, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """DMP parameters (N, 55) and their roll-outs (N, 301, 2) in network pixels."""
-        params = self.model.predict_dmp(inputs)
         from handwriting.dmp import rollout
 
+        params = self.model.predict_dmp(inputs)
         return params, rollout(params, self.model.dmp_config).astype(np.float64)
+
+    def labels(self, inputs: np.ndarray) -> list[int] | None:
+        """The digits' classes when the model can tell them (a ``classify`` method), else None."""
+        classify = getattr(self.model, "classify", None)
+        return [int(x) for x in classify(inputs)] if callable(classify) else None
+
+
+_WARM: list[bool] = []
+
+
+def _warm_images() -> None:
+    """Import the image code and run it once on a tiny page (first-call initialisation)."""
+    if not _WARM:
+        Pipeline.preprocess(_warm_page())
+        _WARM.append(True)
+
+
+def _warm_page() -> np.ndarray:
+    """A 320 x 320 page with a ring of ink (a 0): what the warm-ups preprocess."""
+    yy, xx = np.mgrid[0:320, 0:320]
+    r = np.hypot((xx - 160) / 70.0, (yy - 160) / 110.0)
+    return np.where(np.abs(r - 1.0) < 0.08, 20, 240).astype(np.uint8)
+
+
+def _digit_entries(digits: list[Any], labels: list[int] | None, strokes_img: list[np.ndarray], plan: Any,
+                   spec: Any, sim_result: Any, m_per_px: float) -> list[dict[str, Any]]:
+    """The ``digits`` entries of report.json, left to right."""
+    from robots.simulate import measure, paper_coordinates
+
+    pen_plan = plan.pen_plan
+    area = spec.writing_area
+    # each digit is one stroke here (the network writes a digit in one stroke)
+    stroke_digit = list(range(len(digits)))
+    windows = None
+    if sim_result is not None:
+        windows = digit_windows(sim_result.pen_down, stroke_digit, len(digits))
+    out = []
+    for i, (d, stroke) in enumerate(zip(digits, strokes_img)):
+        sids = [j for j, dd in enumerate(stroke_digit) if dd == i]
+        pts = np.concatenate([pen_plan.stroke_points(j) for j in sids])
+        uv = paper_coordinates(pts, area) * 1e3
+        entry: dict[str, Any] = {"index": i}
+        if labels is not None:
+            entry["label"] = labels[i]
+        entry.update({
+            "box_px": [float(v) for v in d.ink_bbox],
+            "path_box_px": [float(v) for v in (*stroke.min(axis=0), *stroke.max(axis=0))],
+            "strokes": {"count": len(sids), "indices": sids,
+                        "waypoints": int(sum(np.count_nonzero(pen_plan.stroke_id == j) for j in sids))},
+            "paper_box_mm": [float(v) for v in (*uv.min(axis=0), *uv.max(axis=0))],
+            "height_mm": float(np.ptp(stroke[:, 1]) * m_per_px * 1e3),
+            "tracking": None,
+            "pen": None,
+        })
+        if windows is not None:
+            a, b = windows[i]
+            td = measure(slice_run(sim_result, a, b), None, spec).to_dict()
+            entry["tracking"] = {k: _finite_or_none(td["tracking"][k]) for k in ("tip_rms_mm", "tip_max_mm", "ink_dtw_mm")}
+            entry["pen"] = {k: td["pen"][k] for k in ("strokes_planned", "strokes_drawn", "down_contact_fraction",
+                                                      "up_contact_fraction")}
+        out.append(entry)
+    return out
 
 
 def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
     """Run ``handwrite IMAGE`` end to end and write the output files.
 
+    Parameters
+    ----------
+    cfg : RunConfig
+    pipeline : Pipeline, optional
+        A ready pipeline for ``cfg.robot`` (and ``cfg.model``) to reuse; its setup is then not
+        part of this run (``timing_s.setup`` is 0).
+
     Raises
     ------
-    HandwriteError subclasses (exit code 2) for bad input; planners / robots errors for plans
-    or simulations that cannot be carried out (exit code 3).
+    HandwriteError subclasses (exit code 2) for bad input (an unusable image, nothing
+    digit-like in it, an output folder that cannot be written); UnknownRobotError (2);
+    planners / robots errors for plans or simulations that cannot be carried out (exit code 3).
     """
     from handwriting.dmp import DMP
-    from handwriting.images import map_points, read_image
+    from robots.registry import get_robot
 
     t_start = time.perf_counter()
     np.random.seed(cfg.seed % 2**32)
+    spec = get_robot(cfg.robot)  # an unknown robot is bad input: fail before anything else
+    if pipeline is not None and pipeline.spec.name != spec.name:
+        raise ValueError(f"the pipeline is built for {pipeline.spec.name!r}, the run asks for {spec.name!r}")
+    if not (math.isfinite(cfg.rate_hz) and cfg.rate_hz > 0):
+        raise OutputError(f"sample rate must be a positive number of Hz, got {cfg.rate_hz!r}")
     out_dir = cfg.out_dir()
     _check_out_dir(out_dir)
     image_path = Path(cfg.image)
     st = _Stages(cfg.verbose)
 
-    # Validate the image before the expensive setup (bad input fails fast).
-    picture = st.run("preprocess", f"reading {image_path}", read_image, image_path)
-    digits = st.run("preprocess", "finding and preprocessing the digits", Pipeline.preprocess, image_path)
+    # Image code: importing OpenCV and SciPy and their first-call initialisation are a one-off
+    # cost ("imports"), not part of the preprocessing stage.
+    t_imp = time.perf_counter()
+    _warm_images()
+    st.times["imports"] = time.perf_counter() - t_imp
+    # The image first (bad input fails fast, before the expensive setup).
+    digits = st.run("preprocess", f"reading {image_path} and finding the digits", Pipeline.preprocess, image_path)
 
     if pipeline is None:
-        import torch
-
-        torch.manual_seed(cfg.seed)
-        from robots.registry import get_robot
-
-        get_robot(cfg.robot)  # an unknown robot is bad input: fail before loading anything
         pipeline = st.run("setup", f"loading the model and building the {cfg.robot} planner"
                           + (" and simulator" if cfg.simulate else ""),
                           Pipeline, cfg.robot, cfg.model, simulate=cfg.simulate)
     else:
         st.times["setup"] = 0.0
-    spec = pipeline.spec
+        if cfg.simulate and pipeline.simulator is None:
+            st.run("setup", "building the simulator", pipeline.build_simulator)
 
+    import torch  # (imported by the setup)
+
+    torch.manual_seed(cfg.seed)
     inputs = np.stack([d.image for d in digits]).astype(np.float32)
-    params, trajs_net = st.run("predict", f"predicting the pen motion of {len(digits)} digit(s)",
+    n = len(digits)
+    params, trajs_net = st.run("predict", f"predicting the pen motion of {n} digit{'s' if n != 1 else ''}",
                                pipeline.predict, inputs)
-    labels = [int(x) for x in pipeline.model.classify(inputs)] if hasattr(pipeline.model, "classify") else [None] * len(digits)
+    labels = pipeline.labels(inputs)
+    from handwriting.images import map_points
+
     strokes_img = [map_points(d.transform, tr) for d, tr in zip(digits, trajs_net)]
 
-    # Scale: one digit is ``height`` tall on the paper (the median digit for a number).
+    # One scale for the whole number: the median digit is ``height`` tall on the paper.
     height_m = (cfg.height_mm / 1000.0) if cfg.height_mm is not None else spec.digit_height_m
-    heights_px = [float(np.ptp(s[:, 1])) for s in strokes_img]
-    ref_px = float(np.median(heights_px)) if heights_px else 1.0
-    m_per_px = height_m / max(ref_px, 1e-6)
-    scaled_down = False
-    area_w, area_h = spec.writing_area.size_m
-    all_pts = np.concatenate(strokes_img)
-    span = np.ptp(all_pts, axis=0) * m_per_px
-    fit = min(1.0, 0.9 * area_w / max(span[0], 1e-9), 0.9 * area_h / max(span[1], 1e-9))
-    if fit < 1.0:
-        m_per_px *= fit
-        scaled_down = True
+    m_per_px, scaled_down = number_scale(strokes_img, height_m, spec.writing_area.size_m)
 
-    t_ik0 = time.perf_counter()
-    pen_plan = pipeline.planner.place(strokes_img, m_per_px=m_per_px)
-    t_place = time.perf_counter() - t_ik0
-    if cfg.verbose:
-        sys.stderr.write("handwrite: inverse kinematics and TOPP-RA retiming ...")
-        sys.stderr.flush()
-    plan = pipeline.planner.plan_pen_plan(pen_plan, _t_place=t_place)
+    st.start("inverse kinematics and TOPP-RA retiming")
+    try:
+        t_ik0 = time.perf_counter()
+        pen_plan = pipeline.planner.place(strokes_img, m_per_px=m_per_px)
+        plan = pipeline.planner.plan_pen_plan(pen_plan, _t_place=time.perf_counter() - t_ik0)
+    except BaseException:
+        st.end("failed")
+        raise
     st.times["ik"] = plan.timings["ik"]
     st.times["retime"] = plan.timings["retime"]
-    if cfg.verbose:
-        sys.stderr.write(f" {plan.timings['ik'] + plan.timings['retime']:.2f} s "
-                         f"({plan.trajectory.duration:.2f} s of motion)\n")
+    st.end(f"{plan.timings['ik'] + plan.timings['retime']:.2f} s ({plan.trajectory.duration:.2f} s of motion)")
 
     sim_result = tracking = None
     if cfg.simulate:
@@ -297,16 +490,22 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
                             pipeline.simulator.run, plan.trajectory)
         from robots.simulate import measure
 
+        t_m = time.perf_counter()
         tracking = measure(sim_result, None, spec)
+        st.times["measure"] = time.perf_counter() - t_m
     st.times.setdefault("simulate", 0.0)
 
     # ---- write every file into a temporary folder, then move them into place -------------
     parent = out_dir.parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
+    except OSError as exc:
+        raise OutputError(f"cannot create the output folder {str(out_dir)!r}: {exc.strerror or exc}") from None
     try:
         from planners.trajectory import write_joints_csv, write_path_csv
 
+        t_w = time.perf_counter()
         write_joints_csv(plan.trajectory, tmp / "joints.csv", rate_hz=cfg.rate_hz)
         t_path, tip, pen = pipeline.planner.tip_path(plan.trajectory, rate_hz=cfg.rate_hz)
         write_path_csv(tmp / "path.csv", t_path, tip, pen)
@@ -315,24 +514,34 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
         dmp_json = dict(dmp_docs[0])
         dmp_json["digits"] = [dict(d, box_px=list(digit.ink_bbox)) for d, digit in zip(dmp_docs, digits)]
         _write_json(tmp / "dmp.json", dmp_json)
+        st.times["write"] = time.perf_counter() - t_w
 
         t_rec0 = time.perf_counter()
-        if cfg.simulate:
-            from robots.replay import draw_picture, record_html
+        st.start("drawing.png" + (" and the meshcat replay" if cfg.simulate and cfg.record else ""))
+        from handwriting.images import read_image
+        from robots.replay import draw_picture, record_html
 
+        picture = read_image(image_path)
+        if sim_result is not None:
             draw_picture(picture, strokes_img, sim_result, spec, tmp / "drawing.png")
             if cfg.record:
-                if cfg.verbose:
-                    sys.stderr.write("handwrite: recording the meshcat replay ...")
-                    sys.stderr.flush()
                 record_html(spec, sim_result, tmp / "recording.html")
-                if cfg.verbose:
-                    sys.stderr.write(f" {time.perf_counter() - t_rec0:.2f} s\n")
-        st.times["record"] = time.perf_counter() - t_rec0 if cfg.simulate else 0.0
+        else:
+            from robots.simulate import paper_coordinates
 
+            planned = [paper_coordinates(pen_plan.stroke_points(j), spec.writing_area) * 1e3
+                       for j in range(pen_plan.n_strokes)]
+            draw_picture(picture, strokes_img, [], tmp / "drawing.png", planned_on_paper=planned,
+                         title="planned path (no simulation)")
+        st.times["record"] = time.perf_counter() - t_rec0
+        st.end(f"{st.times['record']:.2f} s")
+
+        t_m = time.perf_counter()
+        digit_entries = _digit_entries(digits, labels, strokes_img, plan, spec, sim_result, m_per_px)
+        st.times["measure"] = st.times.get("measure", 0.0) + time.perf_counter() - t_m
         timing = {k: float(st.times.get(k, 0.0)) for k in
-                  ("setup", "preprocess", "predict", "ik", "retime", "simulate", "record")}
-        timing["total"] = time.perf_counter() - t_start
+                  ("imports", "setup", "preprocess", "predict", "ik", "retime", "simulate", "record", "measure",
+                   "write")}
         report: dict[str, Any] = {
             "robot": spec.name,
             "image": str(image_path),
@@ -343,16 +552,25 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
             "planning": plan.planning_report(),
             "tracking": None,
             "pen": None,
-            "digits": [],
+            "simulation": None,
+            "digits": digit_entries,
             "scaled_down": scaled_down,
-            "digit_height_mm": height_m * 1000.0 * (fit if scaled_down else 1.0),
+            "digit_height_mm": float(np.median([np.ptp(s[:, 1]) for s in strokes_img]) * m_per_px * 1e3),
+            "requested_digit_height_mm": height_m * 1e3,
+            "mm_per_px": m_per_px * 1e3,
         }
         if tracking is not None:
             td = tracking.to_dict()
             report["tracking"] = {k: _finite_or_none(v) for k, v in td["tracking"].items()}
             report["pen"] = td["pen"]
-        for i, (d, lab) in enumerate(zip(digits, labels)):
-            report["digits"].append({"index": i, "label": lab, "box_px": [float(v) for v in d.ink_bbox]})
+            report["simulation"] = {
+                "simulated_s": float(sim_result.times[-1]) if sim_result.n_samples else 0.0,
+                "wall_s": sim_result.wall_time_s,
+                "cpu_s": sim_result.cpu_time_s,
+                "real_time_rate": sim_result.real_time_rate,
+                "settings": sim_result.settings.to_dict(),
+            }
+        timing["total"] = time.perf_counter() - t_start
         _write_json(tmp / "report.json", report)
 
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -366,5 +584,4 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
         raise OutputError(f"cannot write the output files to {str(out_dir)!r}: {exc.strerror or exc}") from exc
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    report["timing_s"]["total"] = time.perf_counter() - t_start
     return RunResult(report, out_dir, written)
