@@ -1,0 +1,237 @@
+"""The whole pipeline on digits drawn the way a person's image looks (handwriting.pipeline).
+
+Regression bounds on tracking, for each robot and each digit 0-9: a generated digit
+(:func:`handwriting.digits.digit_trajectory`) is written with a pen of varying width on a
+slightly uneven page, 300-600 px, turned by a few degrees (``examples/make_examples.py``,
+``number_page``), and goes through the real chain: preprocessing, the shipped network, Drake IK,
+TOPP-RA, the Drake contact simulation, the measures.
+
+Measured (interim shipped model, 30 runs, this machine): tip error while drawing at most
+0.017 / 0.055 / 0.074 mm rms and 0.022 / 0.069 / 0.087 mm max (iiwa / panda / ur5e), ink DTW
+at most 0.031 / 0.046 / 0.048 mm, contact on 100 % of pen-down time and 0 % of pen-up time,
+limit ratios at most 1.0013, the planned path within 0.55 mm (DTW) of the digit that was
+drawn. The bounds below are about twice the measured figures (issue 5's bounds are looser:
+0.5 mm rms, 2 mm max, 0.5 mm DTW, 99 % / 0.1 % contact, 1.005).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from examples.make_examples import number_page
+from handwriting.pipeline import OUTPUT_FILES, Pipeline, RunConfig, digit_windows, number_scale, run, slice_run
+from planners.trajectory import read_joints_csv, read_path_csv
+from robots.registry import get_robot
+from robots.simulate import dtw_mean_distance, paper_coordinates, resample_polyline
+
+ROBOTS = ("iiwa", "panda", "ur5e")
+DIGITS = tuple(range(10))
+
+# Per robot: tip rms, tip max, ink DTW (mm). Measured maxima about half of these.
+BOUNDS = {
+    "iiwa": {"tip_rms_mm": 0.04, "tip_max_mm": 0.05, "ink_dtw_mm": 0.08},
+    "panda": {"tip_rms_mm": 0.11, "tip_max_mm": 0.14, "ink_dtw_mm": 0.10},
+    "ur5e": {"tip_rms_mm": 0.15, "tip_max_mm": 0.18, "ink_dtw_mm": 0.10},
+}
+MIN_DOWN_CONTACT = 0.995
+MAX_UP_CONTACT = 0.001
+MAX_LIMIT_RATIO = 1.005
+MAX_PATH_DTW_MM = 1.0  # planned path vs the digit in the image (the network's accuracy, ~0.5 mm)
+
+
+def person_digit(digit: int) -> tuple[np.ndarray, np.ndarray]:
+    """A page with ``digit`` written on it (uint8 grey) and its pen path in the page's pixels."""
+    rng = np.random.default_rng(100 + digit)
+    img, paths = number_page([digit], 7000 + digit, height_px=float(rng.uniform(250, 450)),
+                             angles=[float(rng.uniform(-5.0, 5.0))])
+    return img, paths[0]
+
+
+@pytest.fixture(scope="module")
+def pipelines():
+    """One Pipeline per robot, built on first use and reused by every run of this module."""
+    cache: dict[str, Pipeline] = {}
+
+    def get(robot: str) -> Pipeline:
+        if robot not in cache:
+            cache[robot] = Pipeline(robot)
+        return cache[robot]
+
+    return get
+
+
+def image_to_paper_mm(report: dict, points_px: np.ndarray) -> np.ndarray:
+    """Map image pixels to paper mm the way the plan places the writing: one scale, image y
+    down = paper v down, the bounding box of all planned strokes at the area's centre."""
+    boxes = np.array([d["path_box_px"] for d in report["digits"]])
+    cx = 0.5 * (boxes[:, 0].min() + boxes[:, 2].max())
+    cy = 0.5 * (boxes[:, 1].min() + boxes[:, 3].max())
+    s = report["mm_per_px"]
+    return np.column_stack([(points_px[:, 0] - cx) * s, -(points_px[:, 1] - cy) * s])
+
+
+def planned_on_paper_mm(out: Path, robot: str) -> np.ndarray:
+    _, pts, pen = read_path_csv(out / "path.csv")
+    return paper_coordinates(pts[pen.astype(bool)], get_robot(robot).writing_area) * 1e3
+
+
+@pytest.mark.parametrize("digit", DIGITS)
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_tracking_of_every_digit_on_every_robot(robot, digit, pipelines, tmp_path):
+    img, true_path = person_digit(digit)
+    f = tmp_path / f"digit{digit}.png"
+    Image.fromarray(img).save(f)
+    out = tmp_path / "out"
+    rep = run(RunConfig(f, robot=robot, out=out, record=False), pipeline=pipelines(robot)).report
+
+    b = BOUNDS[robot]
+    tk, pen, tr = rep["tracking"], rep["pen"], rep["trajectory"]
+    assert tk["tip_rms_mm"] <= b["tip_rms_mm"], tk
+    assert tk["tip_max_mm"] <= b["tip_max_mm"], tk
+    assert tk["ink_dtw_mm"] <= b["ink_dtw_mm"], tk
+    assert pen["strokes_planned"] == 1 and pen["strokes_drawn"] == 1, pen
+    assert pen["down_contact_fraction"] >= MIN_DOWN_CONTACT, pen
+    assert pen["up_contact_fraction"] <= MAX_UP_CONTACT, pen
+    assert tr["max_velocity_ratio"] <= MAX_LIMIT_RATIO and tr["max_acceleration_ratio"] <= MAX_LIMIT_RATIO, tr
+    # time-optimal: some limit is reached (within 5 %)
+    assert max(tr["max_velocity_ratio"], tr["max_acceleration_ratio"]) >= 0.95, tr
+    # one digit: one entry, whose figures are the run's
+    (d,) = rep["digits"]
+    assert "label" not in d  # the network predicts no class: no null label
+    assert d["tracking"]["tip_max_mm"] == pytest.approx(tk["tip_max_mm"], rel=1e-9)
+    assert d["pen"]["down_contact_fraction"] == pytest.approx(pen["down_contact_fraction"])
+    assert abs(d["height_mm"] - get_robot(robot).digit_height_m * 1e3) < 1e-6
+    assert not rep["scaled_down"]
+    # the whole chain lands where the digit is: the plan follows the digit that was drawn
+    planned = planned_on_paper_mm(out, robot)
+    truth = image_to_paper_mm(rep, true_path)
+    dtw = dtw_mean_distance(resample_polyline(planned, 0.1), resample_polyline(truth, 0.1))
+    assert dtw <= MAX_PATH_DTW_MM, dtw
+    # and the ink box in the image is the drawn digit's
+    x0, y0, x1, y1 = d["box_px"]
+    assert x0 <= true_path[:, 0].min() <= true_path[:, 0].max() <= x1
+    assert y0 <= true_path[:, 1].min() <= true_path[:, 1].max() <= y1
+
+
+def test_recorded_run_writes_every_file(pipelines, tmp_path):
+    img, _ = person_digit(3)
+    f = tmp_path / "three.png"
+    Image.fromarray(img).save(f)
+    out = tmp_path / "out"
+    res = run(RunConfig(f, robot="iiwa", out=out), pipeline=pipelines("iiwa"))
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)
+    assert [p.name for p in res.files] == list(OUTPUT_FILES)
+    rep = json.loads((out / "report.json").read_text())
+    for key in ("setup", "preprocess", "predict", "ik", "retime", "simulate", "record", "total"):
+        assert rep["timing_s"][key] >= 0.0
+    assert rep["timing_s"]["simulate"] > 0 and rep["timing_s"]["record"] > 0
+    assert rep["simulation"]["real_time_rate"] > 1.0
+    spec = get_robot("iiwa")
+    js = read_joints_csv(out / "joints.csv")
+    assert list(js.joint_names) == list(spec.joint_names)
+    assert len(js.time) == rep["trajectory"]["samples"]
+    assert js.time[-1] == pytest.approx(rep["trajectory"]["duration_s"], abs=0.01)
+    html = (out / "recording.html").read_text()
+    assert len(html) > 100_000 and 'src="http' not in html  # self-contained
+    pic = Image.open(out / "drawing.png")
+    assert pic.size[0] > pic.size[1] > 100
+    dmp = json.loads((out / "dmp.json").read_text())
+    assert len(dmp["digits"]) == 1
+    summary = res.summary()
+    assert "None" not in summary and "1 digit," in summary and str(out) in summary
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left
+
+
+def test_no_sim_writes_plan_files_and_nulls(pipelines, tmp_path):
+    img, _ = person_digit(7)
+    f = tmp_path / "seven.png"
+    Image.fromarray(img).save(f)
+    out = tmp_path / "out"
+    res = run(RunConfig(f, robot="iiwa", out=out, simulate=False, record=False), pipeline=pipelines("iiwa"))
+    assert sorted(p.name for p in out.iterdir()) == sorted(set(OUTPUT_FILES) - {"recording.html"})
+    rep = res.report
+    assert rep["tracking"] is None and rep["pen"] is None
+    assert rep["timing_s"]["simulate"] == 0.0
+    assert rep["digits"][0]["tracking"] is None
+    assert "None" not in res.summary()
+
+
+def test_same_seed_same_files(pipelines, tmp_path):
+    img, _ = person_digit(5)
+    f = tmp_path / "five.png"
+    Image.fromarray(img).save(f)
+    reports, joints = [], []
+    for i in range(2):
+        out = tmp_path / f"out{i}"
+        run(RunConfig(f, robot="panda", out=out, seed=7, record=False), pipeline=pipelines("panda"))
+        rep = json.loads((out / "report.json").read_text())
+        del rep["timing_s"]
+        for k in ("wall_s", "cpu_s", "real_time_rate"):
+            del rep["simulation"][k]
+        reports.append(rep)
+        joints.append((out / "joints.csv").read_bytes())
+        assert (out / "path.csv").read_bytes() == (tmp_path / "out0" / "path.csv").read_bytes()
+    assert reports[0] == reports[1]
+    assert joints[0] == joints[1]
+
+
+def test_pipeline_for_another_robot_is_refused(pipelines, tmp_path):
+    img, _ = person_digit(1)
+    f = tmp_path / "one.png"
+    Image.fromarray(img).save(f)
+    with pytest.raises(ValueError, match="built for 'iiwa'"):
+        run(RunConfig(f, robot="ur5e", out=tmp_path / "o"), pipeline=pipelines("iiwa"))
+    assert not (tmp_path / "o").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# The array helpers
+# --------------------------------------------------------------------------------------------
+
+
+def test_number_scale_keeps_one_scale_and_scales_down_to_fit():
+    a = np.array([[0.0, 0.0], [10.0, 100.0]])
+    b = np.array([[50.0, 20.0], [60.0, 80.0]])  # 60 px tall
+    c = np.array([[100.0, 0.0], [110.0, 120.0]])
+    m, down = number_scale([a, b, c], 0.04, (0.2, 0.14))
+    assert not down and m == pytest.approx(0.04 / 100.0)  # the median digit is 40 mm tall
+    # 10 digits of 100 px, 60 px apart: 1.6 m wide at 0.4 mm/px; must fit 0.9 * 0.2 m
+    many = [np.array([[160.0 * i, 0.0], [160.0 * i + 100, 100.0]]) for i in range(10)]
+    m, down = number_scale(many, 0.04, (0.2, 0.14))
+    width = (160.0 * 9 + 100) * m
+    assert down and width == pytest.approx(0.9 * 0.2)
+    # a single flat stroke (zero height) does not divide by zero
+    m, _ = number_scale([np.array([[0.0, 5.0], [10.0, 5.0]])], 0.04, (0.2, 0.14))
+    assert np.isfinite(m) and m > 0
+
+
+def test_digit_windows_tile_the_run_and_split_between_digits():
+    pen = np.zeros(30, bool)
+    pen[3:8] = pen[12:15] = pen[20:26] = True
+    assert digit_windows(pen, [0, 1, 2], 3) == [(0, 10), (10, 17), (17, 30)]
+    assert digit_windows(pen, [0, 0, 1], 2) == [(0, 17), (17, 30)]
+    assert digit_windows(pen, [0, 1, 2], 3)[0][0] == 0
+    with pytest.raises(ValueError, match="3 pen-down runs but 2 strokes"):
+        digit_windows(pen, [0, 1], 2)
+    one = np.zeros(5, bool)
+    one[1:3] = True
+    assert digit_windows(one, [0], 1) == [(0, 5)]
+
+
+def test_slice_run_keeps_the_samples_and_ink_of_its_window(pipelines):
+    from planners.demo_paths import demo_digit
+
+    p = pipelines("iiwa")
+    plan = p.planner.plan([demo_digit("1"), demo_digit("0") + [30.0, 0.0]])
+    res = p.simulator.run(plan.trajectory)
+    (a0, b0), (a1, b1) = digit_windows(res.pen_down, [0, 1], 2)
+    first, second = slice_run(res, a0, b0), slice_run(res, a1, b1)
+    assert first.n_samples + second.n_samples == res.n_samples
+    assert first.strokes_planned == 1 and second.strokes_planned == 1
+    assert len(first.ink) + len(second.ink) == len(res.ink) == 2
+    assert np.array_equal(second.times, res.times[a1:b1])
