@@ -1,8 +1,8 @@
-"""Make the example input images in this folder (deterministic; NumPy, OpenCV and Pillow only).
+"""Make the example input images in this folder (deterministic).
 
-Each example is a digit a person might make: written with a pen on paper and photographed,
-chalked on a board, drawn on a tablet. The strokes are hand-made (control points picked by
-hand, joined by a Catmull-Rom spline), not the package's synthetic digits.
+Each single-digit example is a digit a person might make: written with a pen on paper and
+photographed, chalked on a board, drawn on a tablet. Their strokes are hand-made (control
+points picked by hand, joined by a Catmull-Rom spline), not the package's synthetic digits.
 
     python examples/make_examples.py          # rewrites the files next to this script
 
@@ -150,6 +150,20 @@ def pen_stroke(shape: tuple[int, int], path: np.ndarray, widths: np.ndarray | fl
     return cv2.resize(canvas, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
 
 
+def _dense(path: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline resampled every ``spacing`` px along its length."""
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+    s = np.linspace(0.0, arc[-1], max(2, int(np.ceil(arc[-1] / spacing)) + 1))
+    return np.column_stack([np.interp(s, arc, path[:, 0]), np.interp(s, arc, path[:, 1])])
+
+
+def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Smallest distance between the points of ``a`` (N, 2) and ``b`` (M, 2)."""
+    from scipy.spatial import cKDTree
+
+    return float(cKDTree(a).query(b, k=1)[0].min())
+
+
 def number_page(digits: list[int] | tuple[int, ...], seed: int, *, height_px: float = 200.0,
                 sizes: list[float] | None = None, gaps: list[float | str] | None = None,
                 baseline: list[float] | None = None, angles: list[float] | None = None,
@@ -172,7 +186,7 @@ def number_page(digits: list[int] | tuple[int, ...], seed: int, *, height_px: fl
         ``len(digits) - 1`` gaps between consecutive digits' pen paths, in multiples of
         ``height_px`` (default 0.25); a negative gap makes the pair overlap; ``"touch"`` moves
         the second digit just close enough for the two inks to touch (their pen paths come
-        within 0.7 pen widths of each other).
+        within 0.9 pen widths of each other).
     baseline : list of float, optional
         Each digit's vertical offset (down) in multiples of ``height_px`` (default 0).
     angles : list of float, optional
@@ -208,12 +222,12 @@ def number_page(digits: list[int] | tuple[int, ...], seed: int, *, height_px: fl
         if i == 0:
             q = p + [-p[:, 0].min(), dy]
         elif gaps[i - 1] == "touch":
-            prev = paths[-1]
+            prev, dense = _dense(paths[-1], 0.1 * pen), _dense(p, 0.1 * pen)  # (samples are sparse where fast)
             shift = x + pen - p[:, 0].min()
             while True:
                 q = p + [shift, dy]
-                d = np.sqrt(((prev[:, None, :] - q[None, :, :]) ** 2).sum(-1)).min()
-                if d <= 0.7 * pen or shift < x - np.ptp(p[:, 0]):
+                d = _min_distance(prev, dense + [shift, dy])
+                if d <= 0.9 * pen or shift < x - np.ptp(p[:, 0]):
                     break
                 shift -= 0.05 * pen
         else:

@@ -601,29 +601,28 @@ class _Ink:
     width: float = 0.0  # stroke width of the kept ink, work pixels
     bbox: tuple[int, int, int, int] = (0, 0, 0, 0)  # (x0, y0, x1, y1) of the kept ink, work px (exclusive end)
     axis_box: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # of the medial axis' pixel centres
-    columns: np.ndarray | None = None  # int (2, h): only ink with columns[0, y] <= x < columns[1, y] (cut digits)
+    region: np.ndarray | None = None  # bool (h, w): only ink here (one of touching digits that were cut apart)
     area: int = 0  # kept ink pixels
 
     def keep(self, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
         """Kept ink (bool) in a window."""
         lab = self.labels[y0:y1, x0:x1]
         out = lab > 0 if self.keep_lut is None else self.keep_lut[lab]
-        if self.columns is not None:
-            x = np.arange(x0, x1)[None, :]
-            out &= (x >= self.columns[0, y0:y1, None]) & (x < self.columns[1, y0:y1, None])
+        if self.region is not None:
+            out &= self.region[y0:y1, x0:x1]
         return out
 
     def soft(self, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
         """Ink strength in [0, 1] (1 at the ink's core) in a window; other components removed."""
         soft = np.minimum(self.ink[y0:y1, x0:x1] * np.float32(1.0 / self.level), np.float32(1.0))
-        if self.keep_lut is not None or self.columns is not None:
+        if self.keep_lut is not None or self.region is not None:
             near = cv2.dilate(self.keep(y0, y1, x0, x1).astype(np.uint8), np.ones((3, 3), np.uint8))
             soft *= near
         return soft
 
-    def select(self, keep_lut: np.ndarray | None, columns: np.ndarray | None = None) -> "_Ink":
-        """The same ink restricted to the components in ``keep_lut`` (and to ``columns``), measured."""
-        out = _Ink(self.ink, self.level, self.threshold, self.labels, keep_lut, self.polarity, columns=columns)
+    def select(self, keep_lut: np.ndarray | None, region: np.ndarray | None = None) -> "_Ink":
+        """The same ink restricted to the components in ``keep_lut`` (and to ``region``), measured."""
+        out = _Ink(self.ink, self.level, self.threshold, self.labels, keep_lut, self.polarity, region=region)
         h, w = self.labels.shape
         keep = out.keep(0, h, 0, w)
         cols, rows = np.flatnonzero(keep.any(axis=0)), np.flatnonzero(keep.any(axis=1))
@@ -987,9 +986,9 @@ class NumberSettings:
         The expected width (in the piece's own height) of each digit of a lone piece that is cut.
     min_width : float
         Floor of W in H (see above).
-    cut_window : float
-        A cut is sought within +- this fraction of the expected digit width around the
-        expected place (see :func:`_split`).
+    max_cut : float
+        A cut between touching digits removes at most this many stroke widths of ink
+        (:func:`_split`).
     min_part_height, min_part_width : float
         Each digit cut from a piece is at least this tall and this wide (in H).
     max_thickness : float
@@ -1025,7 +1024,7 @@ class NumberSettings:
     split_aspect: float = 1.8
     lone_width: float = 0.75
     min_width: float = 0.5
-    cut_window: float = 0.35
+    max_cut: float = 6.0
     min_part_height: float = 0.5
     min_part_width: float = 0.15
     max_thickness: float = 0.6
@@ -1099,89 +1098,101 @@ def _merge_fragments(ink: _Ink, pieces: list[_Ink], ns: NumberSettings) -> list[
     return [ink.select(luts[i]) for i in big]
 
 
-def _seam(mask: np.ndarray, lo: int, hi: int, centre: float) -> tuple[float, np.ndarray]:
-    """The top-to-bottom path through ``mask`` (h, w) bool that crosses the least ink.
+_INF = 1 << 24
 
-    The path stays within columns ``[lo, hi)``; it moves straight down from one row to the
-    next and may run sideways within a row (crossing the ink it runs over): a 4-connected
-    path, so it cannot slip between the diagonal neighbours of an 8-connected stroke. Ties go
-    to the path nearest the column ``centre``.
+
+def _min_cut(mask: np.ndarray, source: np.ndarray, sink: np.ndarray) -> tuple[int, np.ndarray]:
+    """The fewest ink pixels whose removal disconnects ``source`` ink from ``sink`` ink.
+
+    A maximum flow through the ink (8-connected pixels, each of capacity one: every pixel is
+    split into an in- and an out-node joined by an edge of capacity 1) from the ``source``
+    pixels to the ``sink`` pixels (scipy's Dinic); by the max-flow min-cut theorem its value is
+    the smallest number of pixels that separate them: the neck where two digits touch.
+
+    Parameters
+    ----------
+    mask : np.ndarray
+        (h, w) bool ink.
+    source, sink : np.ndarray
+        (h, w) bool, parts of the ink on either side (disjoint).
 
     Returns
     -------
-    cost : float
-        Ink pixels crossed.
-    cut : np.ndarray
-        (h,) int, the path's column in each row (where it leaves the row): ink left of it is
-        on one side of the cut.
+    cut : int
+        Number of pixels in the minimum cut.
+    side : np.ndarray
+        (h, w) bool, the ink on the source's side of the cut (the cut pixels included).
     """
-    m = mask[:, lo:hi].astype(np.float64)
-    h, w = m.shape
-    idx = np.arange(w)
-    pen = 1e-3 * np.abs(idx - (centre - lo)) / max(w, 1)
-    step = 1e-4  # per sideways pixel: stay put where the choice is free
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import breadth_first_order, maximum_flow
 
-    def sideways(c: np.ndarray, row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # best cost at each column after running sideways along the row, and where the run began
-        P = np.cumsum(row + step)
-        a = c - P
-        run = np.minimum.accumulate(a)
-        org = np.maximum.accumulate(np.where(a == run, idx, 0))
-        c1 = run + P
-        Q = np.cumsum((row + step)[::-1])[::-1]
-        b = (c - Q)[::-1]
-        runb = np.minimum.accumulate(b)
-        orgb = (w - 1) - np.maximum.accumulate(np.where(b == runb, idx, 0))
-        c2 = runb[::-1] + Q
-        right = c2 < c1
-        return np.where(right, c2, c1), np.where(right, orgb[::-1], org)
-
-    back = np.zeros((h, w), np.int64)
-    cost, _ = sideways(m[0] + pen, m[0])
-    for r in range(1, h):
-        cost, back[r] = sideways(cost + m[r] + pen, m[r])
-    j = int(np.argmin(cost))
-    total = float(cost[j])
-    cut = np.empty(h, np.int64)
-    cut[-1] = j
-    for r in range(h - 1, 0, -1):
-        j = int(back[r, j])
-        cut[r - 1] = j
-    return float(np.floor(total)), cut + lo
+    h, w = mask.shape
+    idx = -np.ones((h, w), np.int64)
+    n = int(mask.sum())
+    idx[mask] = np.arange(n)
+    S, T = 2 * n, 2 * n + 1
+    rows, cols, caps = [2 * np.arange(n)], [2 * np.arange(n) + 1], [np.ones(n, np.int64)]
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):  # each 8-neighbour pair once
+        a = idx[0: h - dy, max(0, -dx): w - max(0, dx)]
+        b = idx[dy:h, max(0, dx): w - max(0, -dx)]
+        both = (a >= 0) & (b >= 0)
+        pa, pb = a[both], b[both]
+        rows += [2 * pa + 1, 2 * pb + 1]
+        cols += [2 * pb, 2 * pa]
+        caps += [np.full(len(pa), _INF, np.int64)] * 2
+    src, snk = idx[source & mask], idx[sink & mask]
+    rows += [np.full(len(src), S), 2 * snk + 1]
+    cols += [2 * src, np.full(len(snk), T)]
+    caps += [np.full(len(src), _INF, np.int64), np.full(len(snk), _INF, np.int64)]
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = csr_array((np.concatenate(caps).astype(np.int32), (r, c)), shape=(2 * n + 2, 2 * n + 2))
+    res = maximum_flow(graph, S, T)
+    residual = (graph - res.flow).tocsr()
+    residual.data[residual.data < 0] = 0
+    residual.eliminate_zeros()
+    reached = breadth_first_order(residual, S, directed=True, return_predecessors=False)
+    on_side = np.zeros(2 * n + 2, bool)
+    on_side[reached] = True
+    side = np.zeros((h, w), bool)
+    side[mask] = on_side[2 * np.arange(n)]
+    return int(res.flow_value), side
 
 
 def _split(piece: _Ink, k: int, height: float, ns: NumberSettings) -> list[_Ink] | None:
-    """Cut a piece that holds ``k`` touching digits, or None when it does not come apart.
+    """Cut a piece that holds ``k`` touching digits apart, or None when it does not come apart.
 
-    Each cut is the top-to-bottom path crossing the least ink (:func:`_seam`) within
-    ``cut_window`` of a digit width around the expected place, so it follows the gap between
-    the digits where they overlap in columns. Every part must be at least ``min_part_height``
-    and ``min_part_width`` of the typical digit ``height`` (else the piece stays whole).
+    Digits are cut off from the left, one at a time: the ink in the left half of the expected
+    first digit's columns is kept apart from the ink beyond it by the smallest set of pixels
+    (:func:`_min_cut`), i.e. at the neck where the digits touch, however they interleave.
+    A cut may take at most ``max_cut`` stroke widths of ink (a single wide 0 or 8 cannot be cut
+    through one stroke), and every part must be at least ``min_part_height`` and
+    ``min_part_width`` of the typical digit ``height``.
     """
-    x0, y0, x1, y1 = piece.bbox
-    h = piece.labels.shape[0]
-    mask = piece.keep(y0, y1, x0, x1)
-    step = (x1 - x0) / k
-    cuts = []
-    for j in range(1, k):
-        e = j * step
-        lo, hi = int(max(1, e - ns.cut_window * step)), int(min(x1 - x0 - 1, e + ns.cut_window * step + 1))
-        if hi - lo < 1:
+    parts: list[_Ink] = []
+    rest = piece
+    hh, ww = piece.labels.shape
+    region = np.ones((hh, ww), bool) if piece.region is None else piece.region
+    for j in range(k - 1):
+        x0, y0, x1, y1 = rest.bbox
+        step = (x1 - x0) / (k - j)
+        mask = rest.keep(y0, y1, x0, x1)
+        cx = np.arange(x1 - x0)[None, :]
+        cut, side = _min_cut(mask, np.broadcast_to(cx < 0.5 * step, mask.shape),
+                             np.broadcast_to(cx >= 1.5 * step, mask.shape))
+        if cut > ns.max_cut * max(rest.width, 1.0):
             return None
-        _, cut = _seam(mask, lo, hi, e)
-        cuts.append(cut + x0)
-    parts = []
-    bounds = [np.full(y1 - y0, x0)] + cuts + [np.full(y1 - y0, x1)]
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        cols = np.empty((2, h), np.int64)
-        cols[0], cols[1] = x1, x0  # rows outside the piece: nothing
-        cols[0, y0:y1], cols[1, y0:y1] = a, b
-        if not np.any(mask & (np.arange(x0, x1)[None, :] >= a[:, None]) & (np.arange(x0, x1)[None, :] < b[:, None])):
+        left = np.zeros((hh, ww), bool)
+        left[y0:y1, x0:x1] = side
+        right = region & ~left
+        if not left.any() or not (right[y0:y1, x0:x1] & mask).any():
             return None
-        part = piece.select(piece.keep_lut, cols)
+        parts.append(rest.select(rest.keep_lut, region & left))
+        rest = rest.select(rest.keep_lut, right)
+        region = right
+    parts.append(rest)
+    for part in parts:
         if part.bbox[3] - part.bbox[1] < ns.min_part_height * height or part.bbox[2] - part.bbox[0] < ns.min_part_width * height:
-            return None  # a tail or a sliver: not two digits side by side
-        parts.append(part)
+            return None  # a tail or a sliver: not digits side by side
     return parts
 
 
@@ -1295,9 +1306,10 @@ def preprocess_digits(image: ImageSource, *, settings: PreprocessSettings | None
        within 0.12 digit heights of, or are dropped (a decimal point, a dash);
     3. a piece 1.5 times as wide as the other digits (or, alone, 1.8 times as wide as tall)
        holds touching digits: it is cut into ``round(width / typical width)`` digits, each cut
-       the top-to-bottom path crossing the least ink near the expected place (so it follows
-       the gap where the digits overlap in columns); a touching pair alone in an image, or a
-       pair with a narrow 1, is usually not wide enough to be cut;
+       the fewest ink pixels that separate one digit's side from the rest (a maximum-flow
+       minimum cut through the ink: the neck where they touch, however they interleave); a
+       touching pair alone in an image, or a pair with a narrow 1, is usually not wide enough
+       to be cut;
     4. every piece must look like a digit: not a solid blob, not a tangle of noise, not a
        straight line unless upright (a 1), not a flat mark (:class:`NumberSettings`);
 
