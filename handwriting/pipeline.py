@@ -174,7 +174,7 @@ def _check_out_dir(out: Path) -> None:
 
 
 def _json_default(o: Any) -> Any:
-    if isinstance(o, (np.floating, np.integer)):
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
         return o.item()
     if isinstance(o, np.ndarray):
         return o.tolist()
@@ -226,7 +226,7 @@ def number_scale(strokes_px: Sequence[np.ndarray], digit_height_m: float, area_s
     m_per_px = digit_height_m / max(ref, 1e-6)
     span = np.ptp(np.concatenate([np.asarray(s) for s in strokes_px]), axis=0) * m_per_px
     fit = min(1.0, fill * area_size_m[0] / max(span[0], 1e-12), fill * area_size_m[1] / max(span[1], 1e-12))
-    return m_per_px * fit, fit < 1.0
+    return float(m_per_px * fit), bool(fit < 1.0)
 
 
 def digit_windows(pen_down: np.ndarray, stroke_digit: Sequence[int], n_digits: int) -> list[tuple[int, int]]:
