@@ -9,6 +9,30 @@
 
 Every file is written to a temporary folder beside the output folder and moved into place
 only when the whole run has succeeded, so a failed run leaves no partial files.
+
+A number is written like a single digit: the image's digits (left to right, see
+:func:`handwriting.images.preprocess_digits`) go through the network together, each predicted
+path is mapped back into the image's pixels, and all of them are placed with one scale (the
+median digit is the digit height; smaller if the number would not fit 90 % of the writing
+area: ``scaled_down``), so relative sizes, baseline and spacing stay as written. One pen plan
+(pen-up hops between digits), one retimed trajectory, one simulation, one replay.
+
+report.json, beyond CONTRACT.md's keys:
+
+* ``timing_s``: also ``imports`` (loading OpenCV/SciPy and the image code's first call),
+  ``measure`` (tracking figures, the whole run's and each digit's) and ``write`` (the CSV and
+  JSON files; drawing.png too with ``--no-sim``); ``total`` is the whole run's wall time.
+* ``digits``: one entry per digit, left to right: ``index``, ``label`` (only when the model can
+  classify), ``box_px`` (its ink in the image, x0 y0 x1 y1), ``path_box_px`` (its predicted path
+  in the image), ``strokes`` (``count``, ``indices`` into the plan's strokes, ``waypoints``),
+  ``paper_box_mm`` (its planned path on the paper, u right / v up from the area's centre),
+  ``height_mm``, and ``tracking`` (``tip_rms_mm``, ``tip_max_mm``, ``ink_dtw_mm``) and ``pen``
+  (``strokes_planned``, ``strokes_drawn``, ``down_contact_fraction``, ``up_contact_fraction``)
+  measured over the digit's part of the run (its strokes and half the pen-up time on either
+  side), null without the simulation.
+* ``scaled_down``, ``digit_height_mm`` (the median digit as written), ``requested_digit_height_mm``,
+  ``mm_per_px``; ``planning`` (waypoints, IK errors); ``simulation`` (simulated time, wall and
+  CPU time of the physics, real-time rate, settings).
 """
 
 from __future__ import annotations
@@ -515,6 +539,7 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
         dmp_json["digits"] = [dict(d, box_px=list(digit.ink_bbox)) for d, digit in zip(dmp_docs, digits)]
         _write_json(tmp / "dmp.json", dmp_json)
         st.times["write"] = time.perf_counter() - t_w
+        st.times["record"] = 0.0
 
         t_rec0 = time.perf_counter()
         st.start("drawing.png" + (" and the meshcat replay" if cfg.simulate and cfg.record else ""))
@@ -533,8 +558,11 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
                        for j in range(pen_plan.n_strokes)]
             draw_picture(picture, strokes_img, [], tmp / "drawing.png", planned_on_paper=planned,
                          title="planned path (no simulation)")
-        st.times["record"] = time.perf_counter() - t_rec0
-        st.end(f"{st.times['record']:.2f} s")
+        t_rec = time.perf_counter() - t_rec0
+        # without the simulation nothing is recorded: drawing.png (the plan) counts as writing
+        st.times["record" if sim_result is not None else "write"] += t_rec
+        st.times.setdefault("record", 0.0)
+        st.end(f"{t_rec:.2f} s")
 
         t_m = time.perf_counter()
         digit_entries = _digit_entries(digits, labels, strokes_img, plan, spec, sim_result, m_per_px)

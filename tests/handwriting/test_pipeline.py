@@ -156,7 +156,7 @@ def test_no_sim_writes_plan_files_and_nulls(pipelines, tmp_path):
     assert sorted(p.name for p in out.iterdir()) == sorted(set(OUTPUT_FILES) - {"recording.html"})
     rep = res.report
     assert rep["tracking"] is None and rep["pen"] is None
-    assert rep["timing_s"]["simulate"] == 0.0
+    assert rep["timing_s"]["simulate"] == 0.0 and rep["timing_s"]["record"] == 0.0
     assert rep["digits"][0]["tracking"] is None
     assert "None" not in res.summary()
 
