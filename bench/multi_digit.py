@@ -1,6 +1,6 @@
 """Writing whole numbers: how planning grows with the number of digits.
 
-    python bench/numbers.py [--robot iiwa] [--digits 1,4,8] [--repeats 5] [--height-mm 20] [--simulate]
+    python bench/multi_digit.py [--robot iiwa] [--digits 1,4,8] [--repeats 5] [--height-mm 20] [--simulate]
 
 For each count n, an image of n generated digits (``examples/make_examples.py``,
 ``number_page``: 120 px digits, gaps of 0.3 digit heights) goes through one reused
@@ -10,23 +10,21 @@ planning time per digit, and its ratio to the single digit's. The digits are wri
 ``--height-mm`` tall (20 mm: 8 digits fit the writing area without scaling down, so every
 count writes digits of the same size and the same path length per digit: linear growth means a
 constant time per digit). With ``--simulate`` the simulation time and its real-time rate too.
+
+(Not ``bench/numbers.py``: a script's folder comes first on Python's import path, and a
+``numbers.py`` there would stand in for the standard library's ``numbers`` module in every
+bench script.)
 """
 
 from __future__ import annotations
 
+import argparse
 import os
+import statistics
 import sys
-
-# This file's name shadows the standard library's ``numbers`` (which NumPy imports): take its
-# folder off the import path before anything else is imported.
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
-
-import argparse  # noqa: E402
-import statistics  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import tempfile
+import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 REPO = Path(__file__).resolve().parents[1]
