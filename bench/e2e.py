@@ -100,6 +100,8 @@ def whole_command(image: Path, robot: str, runs: int, extra: list[str], tmp: Pat
 
 
 def in_process(image: Path, robot: str, repeats: int, tmp: Path) -> dict[str, float]:
+    import numpy as np
+
     from handwriting.pipeline import Pipeline, RunConfig, run
 
     t0 = time.perf_counter()
@@ -107,11 +109,13 @@ def in_process(image: Path, robot: str, repeats: int, tmp: Path) -> dict[str, fl
     pipe = Pipeline(robot)
     print(f"  setup (model, planner, simulator, warm-ups): {time.perf_counter() - t0:.2f} s wall, "
           f"{time.process_time() - c0:.2f} s CPU")
-    rows, rtr = [], []
+    rows, rtr, rtr_cpu = [], [], []
     for i in range(repeats):
         rep = run(RunConfig(image, robot=robot, out=tmp / f"run{i}"), pipeline=pipe).report
         rows.append(rep["timing_s"])
-        rtr.append(rep["simulation"]["real_time_rate"])
+        sim = rep["simulation"]
+        rtr.append(sim["real_time_rate"])
+        rtr_cpu.append(sim["simulated_s"] / sim["cpu_s"])
     med = {}
     print(f"  stage times over {repeats} runs of {image.name} (ms): median / min / max")
     for k in STAGES:
@@ -119,7 +123,20 @@ def in_process(image: Path, robot: str, repeats: int, tmp: Path) -> dict[str, fl
         med[k] = statistics.median(vals)
         print(f"    {k:10s} {med[k] * 1e3:8.1f} / {min(vals) * 1e3:8.1f} / {max(vals) * 1e3:8.1f}")
     med["real_time_rate"] = statistics.median(rtr)
-    print(f"  simulation: {med['real_time_rate']:.1f} x real time (median; motion {rep['trajectory']['duration_s']:.2f} s)")
+    print(f"  simulation: {med['real_time_rate']:.1f} x real time on the wall clock, "
+          f"{statistics.median(rtr_cpu):.1f} x on the CPU time of the physics (medians; motion "
+          f"{rep['trajectory']['duration_s']:.2f} s)")
+    # inference alone, many times: wall and CPU time (CPU time is what other jobs do not inflate)
+    walls, cpus = [], []
+    for _ in range(5 * repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        digits = pipe.preprocess(image)
+        pipe.predict(np.stack([d.image for d in digits]))
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    med["inference_cpu"] = statistics.median(cpus)
+    print(f"  inference (preprocess + predict) alone, {5 * repeats} times: median {statistics.median(walls) * 1e3:.1f} ms "
+          f"wall, {med['inference_cpu'] * 1e3:.1f} ms CPU (min {min(walls) * 1e3:.1f} ms wall)")
     return med
 
 
@@ -145,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     inference = med["preprocess"] + med["predict"]
     planning = med["ik"] + med["retime"]
     checks = [
-        (f"inference (preprocess + predict) {inference * 1e3:.1f} ms <= 10 ms", inference <= 0.010),
+        (f"inference (preprocess + predict) {inference * 1e3:.1f} ms <= 10 ms (report.json medians; "
+         f"{med['inference_cpu'] * 1e3:.1f} ms CPU alone)", inference <= 0.010),
         (f"planning (ik + retime) {planning * 1e3:.1f} ms <= 150 ms", planning <= 0.150),
         (f"simulation {med['real_time_rate']:.1f} x real time >= 4", med["real_time_rate"] >= 4.0),
         (f"whole command with recording {wall:.2f} s <= 15 s", wall <= 15.0),
