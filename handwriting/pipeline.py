@@ -557,7 +557,7 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
             planned = [paper_coordinates(pen_plan.stroke_points(j), spec.writing_area) * 1e3
                        for j in range(pen_plan.n_strokes)]
             draw_picture(picture, strokes_img, [], tmp / "drawing.png", planned_on_paper=planned,
-                         title="planned path (no simulation)")
+                         title="--no-sim: nothing was simulated, the right panel shows the planned path (red) only")
         t_rec = time.perf_counter() - t_rec0
         # without the simulation nothing is recorded: drawing.png (the plan) counts as writing
         st.times["record" if sim_result is not None else "write"] += t_rec
