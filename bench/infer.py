@@ -55,20 +55,23 @@ def main() -> None:
 
     ds = make_dataset("s-mnist", per_digit=1, seed=5)
     img8 = (np.clip(ds.images[3], 0, 1) * 255).astype(np.uint8)
-    big = np.kron(255 - img8, np.ones((12, 12), np.uint8))  # a 480 x 480 dark-on-light "scan"
     with tempfile.TemporaryDirectory() as tmp:
-        png = Path(tmp) / "digit.png"
         from PIL import Image
 
-        Image.fromarray(big).save(png)
-        x1 = handwriting.preprocess(png)[None]
+        inputs: list[tuple[str, object]] = [("28 x 28 uint8 array (MNIST-like)", img8[6:34, 6:34].copy())]
+        for scale in (5, 12):
+            png = Path(tmp) / f"digit{scale}.png"
+            Image.fromarray(np.kron(255 - img8, np.ones((scale, scale), np.uint8))).save(png)  # dark on light
+            inputs.append((f"{40 * scale} x {40 * scale} PNG file", png))
         for threads in sorted({1, args.threads}):
             torch.set_num_threads(threads)
-            pre = _median_ms(lambda: handwriting.preprocess(png), args.repeat)
-            pred = _median_ms(lambda: model.predict_trajectories(x1), args.repeat)
-            both = _median_ms(lambda: model.predict_trajectories(handwriting.preprocess(png)[None]), args.repeat)
-            print(f"{threads} thread(s): one image 480 x 480 PNG -> path: {both:.2f} ms median "
-                  f"(preprocess {pre:.2f} ms, predict + roll-out {pred:.2f} ms)")
+            for name, src in inputs:
+                x1 = handwriting.preprocess(src)[None]
+                pre = _median_ms(lambda: handwriting.preprocess(src), args.repeat)
+                pred = _median_ms(lambda: model.predict_trajectories(x1), args.repeat)
+                both = _median_ms(lambda: model.predict_trajectories(handwriting.preprocess(src)[None]), args.repeat)
+                print(f"{threads} thread(s), {name:<34}: image -> 301-point path {both:6.2f} ms median "
+                      f"(preprocess {pre:.2f} ms, predict + roll-out {pred:.2f} ms)")
     torch.set_num_threads(args.threads)
     xb = np.repeat(np.asarray(ds.images, np.float32), 100, axis=0)
     t0 = time.perf_counter()

@@ -152,6 +152,10 @@ class TrainConfig:
     batchnorm : bool
     freeze_conv : bool
         Keep the pre-trained convolutions fixed (the paper's "frozen" regime).
+    conv_lr_scale : float
+        Learning rate of the convolutions relative to ``lr`` (end-to-end training only; 1 =
+        the same rate everywhere, below 1 keeps the pre-trained filters closer to where they
+        started).
     pretrain : {"auto", "none"}
         ``"auto"``: pre-train CIMEDNet's convolutions (MNIST if ``mnist_dir``, a saved
         classifier if ``pretrained_conv``, else the labelled synthetic training digits).
@@ -186,6 +190,7 @@ class TrainConfig:
     dropout: float = 0.0
     batchnorm: bool = False
     freeze_conv: bool = False
+    conv_lr_scale: float = 1.0
     pretrain: str = "auto"
     mnist_dir: str | None = None
     pretrained_conv: str | None = None
@@ -228,6 +233,8 @@ class TrainConfig:
             raise ModelError("epochs, batch size and patience must be positive")
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise ModelError(f"learning rate must be positive, got {self.lr}")
+        if not (self.conv_lr_scale > 0 and math.isfinite(self.conv_lr_scale)):
+            raise ModelError(f"conv_lr_scale must be positive, got {self.conv_lr_scale}")
 
     def arch_kwargs(self) -> dict:
         kw: dict[str, Any] = {"activation": self.activation, "dropout": float(self.dropout), "batchnorm": bool(self.batchnorm)}
@@ -528,7 +535,8 @@ def _validate(net: nn.Module, x: torch.Tensor, traj: torch.Tensor, scaler: Param
 
 
 def _check_resume_compatible(saved: TrainConfig, cfg: TrainConfig) -> None:
-    keys = ("arch", "pooling", "hidden", "activation", "dropout", "batchnorm", "freeze_conv", "data", "gen", "loss", "batch_size", "seed")
+    keys = ("arch", "pooling", "hidden", "activation", "dropout", "batchnorm", "freeze_conv", "conv_lr_scale", "data", "gen",
+            "loss", "batch_size", "seed")
     a, b = saved.to_dict(), cfg.to_dict()
     diff = [k for k in keys if a[k] != b[k]]
     if diff:
@@ -604,9 +612,14 @@ def train(
     if isinstance(net, CIMEDNet) and cfg.freeze_conv:
         for p in net.conv_parameters():
             p.requires_grad_(False)
-    params = [p for p in net.parameters() if p.requires_grad]
+    # One parameter group, or two when the convolutions learn at their own rate.
+    conv_ids = {id(p) for p in net.conv_parameters()} if isinstance(net, CIMEDNet) and cfg.conv_lr_scale != 1.0 else set()
+    groups = [{"params": [p for p in net.parameters() if p.requires_grad and id(p) not in conv_ids], "lr": cfg.lr}]
+    conv_trainable = [p for p in net.parameters() if p.requires_grad and id(p) in conv_ids]
+    if conv_trainable:
+        groups.append({"params": conv_trainable, "lr": cfg.lr * cfg.conv_lr_scale})
     opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
-    opt = opt_cls(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    opt = opt_cls(groups, lr=cfg.lr, weight_decay=cfg.weight_decay)
     x_tr = torch.from_numpy(data.images[tr])
     t_tr = torch.from_numpy(data.trajectories[tr])
     s_tr = torch.from_numpy(scaler.scale(data.dmp[tr], dcfg).astype(np.float32))
@@ -865,6 +878,8 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
     p.add_argument("--no-pooling", dest="pooling", action="store_false",
                    help="the authors' unpooled CIMEDNet (12.4 M parameters, ~10x slower)")
     p.add_argument("--freeze-conv", action="store_true", help="keep the pre-trained convolutions fixed")
+    p.add_argument("--conv-lr-scale", type=_pos_float, default=1.0,
+                   help="learning rate of the convolutions relative to --lr (end to end; default 1)")
     p.add_argument("--hidden", type=_hidden_list, default=None, help="hidden layer sizes, e.g. 600,200,20,35")
     p.add_argument("--activation", choices=("tanh", "relu", "gelu", "silu", "elu"), default="tanh")
     p.add_argument("--dropout", type=_fraction, default=0.0)
@@ -911,6 +926,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         dropout=args.dropout,
         batchnorm=args.batchnorm,
         freeze_conv=args.freeze_conv,
+        conv_lr_scale=args.conv_lr_scale,
         pretrain=pretrain,
         mnist_dir=str(args.mnist) if args.mnist else None,
         pretrained_conv=str(args.pretrained_conv) if args.pretrained_conv else None,

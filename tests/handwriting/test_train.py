@@ -253,3 +253,24 @@ def test_cli_train_errors(tmp_path, capsys, make, args, text):
     assert err[-1].startswith("handwrite: error:") and text in err[-1]
     assert sum(line.startswith("handwrite: error:") for line in err) == 1
     assert not (tmp_path / "m.pt").exists()
+
+
+def test_model_from_checkpoint_is_the_best_model(tmp_path, rng):
+    from handwriting.train import model_from_checkpoint
+
+    res = train(_cfg(epochs=3), run_dir=tmp_path, progress=False, log=lambda s: None)
+    m = model_from_checkpoint(tmp_path / "checkpoint.pt")
+    x = rng.random((4, 40, 40)).astype(np.float32)
+    np.testing.assert_array_equal(m.predict_dmp(x), res.model.predict_dmp(x))
+    assert m.info["checkpoint"]["best_epoch"] == res.best_epoch
+    with pytest.raises(ModelError, match="does not exist"):
+        model_from_checkpoint(tmp_path / "none.pt")
+
+
+def test_conv_learning_rate_scale(tmp_path):
+    train(_cfg(epochs=1, conv_lr_scale=0.1, schedule="constant", warmup_epochs=0), run_dir=tmp_path, progress=False, log=lambda s: None)
+    groups = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["optimizer"]["param_groups"]
+    assert len(groups) == 2 and len(groups[1]["params"]) == 4  # conv1/conv2 weight and bias
+    assert groups[1]["lr"] == pytest.approx(0.1 * groups[0]["lr"])
+    with pytest.raises(ModelError, match="conv_lr_scale"):
+        _cfg(conv_lr_scale=0.0)
