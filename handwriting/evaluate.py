@@ -551,6 +551,8 @@ def evaluate_parser(parser_cls: type) -> Any:
                    help="28 x 28 -> 40 x 40 by zero-padding (default) or through handwriting.preprocess")
     p.add_argument("--figure", type=Path, default=None, help="write example predictions as a PNG (like the paper's Fig. 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--record", action="store_true",
+                   help="store the results in the model file's metrics (rewritten atomically; weights unchanged)")
     p.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default min(2, CPUs))")
     p.add_argument("--debug", action="store_true")
     return p
@@ -563,6 +565,32 @@ def training_seeds(model: "HandwritingModel") -> set[int]:
         if src.get("variant", src.get("generated")) == "s-mnist" and src.get("seed") is not None:
             out.add(int(src["seed"]))
     return out
+
+
+def record_results(
+    model: "HandwritingModel",
+    path: Path | str | None,
+    results: dict[str, SetResult],
+    *,
+    per_digit: int,
+    seed: int,
+    real_mode: str = "pad",
+) -> Path:
+    """Store ``results`` under ``info["metrics"]["evaluation"]`` of the model file at ``path``
+    (None: the shipped file) and rewrite it atomically."""
+    from handwriting.models import default_model_path, save_model
+
+    target = Path(path) if path is not None else default_model_path()
+    metrics = dict(model.info.get("metrics") or {})
+    ev = {name: {"mean": round(r.mean, 4), "std": round(r.std, 4), "n": r.n} for name, r in results.items()}
+    metrics["evaluation"] = {
+        "measure": "paper's DTW: accumulated cost / (N + M), px",
+        "test_sets": f"handwrite evaluate: make_dataset(variant, per_digit={per_digit}, seed={seed})",
+        "real_mode": real_mode if REAL_SET in results else None,
+        "results": ev,
+    }
+    model.info = {**model.info, "metrics": metrics}
+    return save_model(model, target)
 
 
 def _check_png_target(path: Path) -> None:
@@ -605,6 +633,8 @@ def cli_evaluate(argv: Sequence[str], parser_cls: type) -> int:
             results[REAL_SET] = evaluate_real(model, args.real, mode=args.real_mode)
             bar.update(1)
     seconds = time.perf_counter() - t0
+    if args.record:
+        record_results(model, args.model, results, per_digit=args.per_digit, seed=args.seed, real_mode=args.real_mode)
     if args.figure is not None:
         draw_examples(model, args.figure, variants=args.sets, seed=args.seed, real=args.real, real_mode=args.real_mode)
     if args.json:

@@ -224,3 +224,21 @@ def test_cli_evaluate_errors(capsys, args, text):
     assert main(["evaluate", *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("handwrite: error:") and text in err[0]
+
+
+def test_cli_evaluate_record_stores_metrics_without_touching_weights(tmp_path, capsys, rng):
+    import shutil
+
+    import handwriting
+    from handwriting.models import default_model_path
+
+    path = tmp_path / "m.pt"
+    shutil.copy(default_model_path(), path)
+    assert main(["evaluate", "--model", str(path), "--per-digit", "1", "--sets", "mb", "--record", "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    m, ref = handwriting.load_model(path), handwriting.load_model()
+    stored = m.info["metrics"]["evaluation"]["results"]["mb"]
+    assert stored["n"] == 10 and stored["mean"] == pytest.approx(printed["mb"]["mean"], abs=1e-4)
+    x = rng.random((3, 40, 40)).astype(np.float32)
+    np.testing.assert_array_equal(m.predict_dmp(x), ref.predict_dmp(x))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]
