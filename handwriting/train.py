@@ -119,16 +119,24 @@ class GenSpec:
                 raise DatasetError(
                     f"bad generation spec {text!r}: unknown key {k!r} (choose from per_digit, seed, {', '.join(fields)})"
                 )
-            if k in ("affine", "antialias"):
+            kind = str(fields[k])
+            if "bool" in kind:
+                if v.lower() not in ("1", "0", "true", "false", "yes", "no", "on", "off"):
+                    raise DatasetError(f"bad generation spec {text!r}: {k} must be true or false")
                 style[k] = v.lower() in ("1", "true", "yes", "on")
-            else:
+            elif "float" in kind or "int" in kind:
                 try:
-                    style[k] = float(v)
+                    style[k] = float(v) if "float" in kind else int(v)
                 except ValueError:
                     raise DatasetError(f"bad generation spec {text!r}: {k} must be a number") from None
+            else:  # strings and other options are passed through as text
+                style[k] = v
         if per_digit < 1 or seed < 0:
             raise DatasetError(f"bad generation spec {text!r}: per_digit >= 1 and seed >= 0 needed")
-        DigitStyle(**style)  # validates
+        try:
+            DigitStyle(**style)  # validates
+        except (TypeError, ValueError) as exc:
+            raise DatasetError(f"bad generation spec {text!r}: {exc}") from None
         return cls(per_digit, seed, style)
 
     def to_dict(self) -> dict:

@@ -103,19 +103,22 @@ def test_set_result_and_json_shape(rng):
 
 
 def test_shipped_model_accuracy_on_fixed_seed_set():
-    """The shipped model on 100 fresh s-MNIST digits and 100 AWGN-9.5 digits (seed 1000)."""
+    """The shipped model on 100 fresh digits of three sets (seed 1000, never used for training).
+
+    Measured when the model was shipped (docs/results.md): s-mnist 0.108, awgn-9.5 0.159,
+    rc-awgn 0.200 px. The limits leave a margin of about 30 % and stay well below the paper's
+    best (0.19, 1.02, 1.93 px); a clean-only model fails the noisy limits (awgn-9.5 ~0.5-1.8 px).
+    """
     import handwriting
 
     model = handwriting.load_model()
-    res = ev.evaluate_model(model, variants=["s-mnist", "awgn-9.5"], per_digit=10, seed=ev.DEFAULT_EVAL_SEED)
-    # Measured when shipped: see docs/results.md; thresholds leave a margin of about 30 %.
-    assert res["s-mnist"].n == 100
-    assert res["s-mnist"].mean < SHIPPED_SMNIST_MAX, res["s-mnist"].mean
-    assert res["awgn-9.5"].mean < SHIPPED_AWGN95_MAX, res["awgn-9.5"].mean
-
-
-SHIPPED_SMNIST_MAX = 0.19
-SHIPPED_AWGN95_MAX = 1.02
+    res = ev.evaluate_model(model, variants=["s-mnist", "awgn-9.5", "rc-awgn"], per_digit=10, seed=ev.DEFAULT_EVAL_SEED)
+    assert all(r.n == 100 for r in res.values())
+    assert res["s-mnist"].mean < 0.14, res["s-mnist"].mean
+    assert res["awgn-9.5"].mean < 0.21, res["awgn-9.5"].mean
+    assert res["rc-awgn"].mean < 0.26, res["rc-awgn"].mean
+    # Every digit is drawn well, not just most of them.
+    assert max(res["s-mnist"].per_digit.values()) < 0.2, res["s-mnist"].per_digit
 
 
 # ------------------------------------------------------------------------------------ real
