@@ -31,9 +31,9 @@ smooth low-frequency wobble, so no two segments are perfectly straight.
 - 3: upper bowl, then lower bowl, both clockwise, from the upper left to the lower left, with
   a pointed waist; or a flat top (a bar left to right, a diagonal to the waist, the bowl).
 - 4: see :func:`_h4`: down the left side, along the crossbar to the stem, up the stem and down
-  it again (open and closed tops), or the paper's crossbar-first order.
-- 5: the top bar right to left, down, the bowl clockwise; or starting at the top left corner
-  with the bar to the right and back (see :func:`_h5` for why not "bar last").
+  it again (open and closed tops).
+- 5: the top bar right to left, down, the bowl clockwise (see :func:`_h5` for why not "bar
+  last").
 - 6: from the top right, down the left side counter-clockwise, the loop closed at the bottom.
 - 7: the top bar left to right, then the diagonal (straight, curved, or with a serif at the
   bar's left end).
@@ -101,14 +101,20 @@ SUBSTYLES: dict[int, tuple[tuple[str, float], ...]] = {
     1: (("plain", 0.60), ("flag", 0.30), ("flag-base", 0.10)),
     2: (("plain", 0.50), ("loop", 0.25), ("curved-neck", 0.25)),
     3: (("round", 0.70), ("flat-top", 0.30)),
-    4: (("open", 0.50), ("closed", 0.35), ("bar-first", 0.15)),
-    5: (("bar-first", 0.70), ("corner-start", 0.30)),
+    4: (("open", 0.55), ("closed", 0.45)),
+    5: (("bar-first", 1.0),),
     6: (("round", 0.65), ("straight-back", 0.35)),
     7: (("plain", 0.55), ("curved", 0.25), ("serif", 0.20)),
     8: (("classic", 0.65), ("small-top", 0.35)),
     9: (("straight", 0.60), ("curved", 0.40)),
 }
-"""Per digit: the sub-styles and the probability of each (they sum to 1)."""
+"""Per digit: the sub-styles and the probability of each (they sum to 1).
+
+Every sub-style looks different from the others of its digit. Orders that change the pen path
+without changing the image (the paper's crossbar-first 4 against the closed 4, a 5 started at
+its top left corner and retracing its bar against the bar drawn from the right) are left out:
+a network sees only the image, so it would average the two paths, and the average follows
+neither; one order per look keeps the targets learnable."""
 
 
 def substyle_names(digit: int) -> tuple[str, ...]:
@@ -246,10 +252,11 @@ def _h4(sub: str, u) -> np.ndarray:
     is the stem, so the pen goes up the stem to its top and comes back down the whole stem,
     drawing its upper part twice and ending at the bottom like the written 4 ("open": the
     left side is a vertical from the top; "closed": a diagonal from the stem's top). The
-    paper's order (crossbar right to left, up the diagonal, down the stem: no retrace) is
-    kept as a less likely third sub-style.
+    paper's order (crossbar right to left, up the diagonal, down the stem) draws the same
+    image as the closed 4 along another path, so it is not a sub-style here (see
+    :data:`SUBSTYLES`).
     """
-    closed = sub != "open"
+    closed = sub == "closed"
     xs = u(0.45, 0.8) if closed else u(0.3, 0.7)  # the stem
     yb = u(-0.9, -0.4) if closed else u(-0.8, -0.2)  # the crossbar
     over = u(0.0, 0.25)  # the crossbar runs a little past the stem
@@ -261,27 +268,23 @@ def _h4(sub: str, u) -> np.ndarray:
         pen.to(xl + u(-0.2, 0.1), yb + u(-0.05, 0.05), bow=u(-0.04, 0.04), n=2)
         pen.to(xs + over, yb + u(-0.05, 0.12), bow=u(-0.04, 0.04), n=2)
         pen.to(*stem_top, bow=u(-0.03, 0.03), n=2)
-    elif sub == "closed":
+    else:
         pen = _Hand(stem_top)
         pen.to(u(-1.3, -0.9), yb, bow=u(-0.05, 0.05), n=2)
         pen.to(xs + over, yb + u(-0.05, 0.12), bow=u(-0.04, 0.04), n=2)
         pen.to(stem_top[0] + u(-0.06, 0.06), stem_top[1] - u(0.0, 0.1), bow=u(-0.03, 0.03), n=2)
-    else:
-        pen = _Hand((xs + u(0.3, 0.6), yb + u(-0.05, 0.1)))
-        pen.to(u(-1.3, -0.9), yb, bow=u(-0.04, 0.04), n=2)
-        pen.to(*stem_top, bow=u(-0.05, 0.05), n=2)
     pen.to(*stem_bottom, bow=u(-0.03, 0.03), n=3)
     return pen.array()
 
 
 def _h5(sub: str, u) -> np.ndarray:
-    """A 5 in one stroke.
+    """A 5 in one stroke: the top bar from right to left, down, and round the bowl clockwise.
 
     Many people write the down stroke and the bowl first and add the top bar last; traced in
-    one stroke that order would cross blank paper from the bowl's end back up to the bar, so
-    the single-stroke variants are: the bar from right to left, then down and round the bowl
-    ("bar-first"), and starting at the top left corner, the bar to the right and back along
-    it, then down and round ("corner-start").
+    one stroke that order would cross blank paper from the bowl's end back up to the bar.
+    Starting at the top left corner, running along the bar to the right and back, draws the
+    same image as the bar drawn from the right along another path, so it is not a sub-style
+    (see :data:`SUBSTYLES`); ``sub`` is always ``"bar-first"``.
     """
     xr, xc = u(0.6, 1.05), u(-0.85, -0.5)
     top_r = (xr, 2.0 + u(-0.05, 0.15))
@@ -293,13 +296,8 @@ def _h5(sub: str, u) -> np.ndarray:
     cy = -2.0 + ry
     y_mid = cy + ry * math.sin(b0)
     x_mid = xc + u(-0.15, 0.05)
-    if sub == "bar-first":
-        pen = _Hand(top_r)
-        pen.to(*corner, bow=u(-0.04, 0.05), n=2)
-    else:
-        pen = _Hand(corner)
-        pen.to(*top_r, bow=u(-0.04, 0.05), n=2)
-        pen.to(corner[0] + u(0.0, 0.15), corner[1] - u(0.0, 0.1), bow=u(-0.04, 0.04), n=2)
+    pen = _Hand(top_r)
+    pen.to(*corner, bow=u(-0.04, 0.05), n=2)
     pen.to(x_mid, y_mid, bow=u(-0.04, 0.04), n=2)
     pen.ellipse(x_mid - rx * math.cos(b0), cy, rx, ry, b0, u(-160.0, -120.0) * _DEG)
     return pen.array()

@@ -54,10 +54,14 @@ def test_substyle_table_is_a_distribution():
     assert sorted(H.SUBSTYLES) == list(range(10))
     for d, entries in H.SUBSTYLES.items():
         names = [n for n, _ in entries]
-        assert len(set(names)) == len(names) >= 2
+        assert len(set(names)) == len(names) >= 1
         assert abs(sum(p for _, p in entries) - 1.0) < 1e-12
-        assert all(0.0 < p < 1.0 for _, p in entries)
-    assert H.substyle_names(4) == ("open", "closed", "bar-first")
+        assert all(0.0 < p <= 1.0 for _, p in entries)
+    # One pen order per look: the crossbar-first 4 (the closed 4's image) and the 5 started at
+    # its corner (the bar-first 5's image) are gone.
+    assert H.substyle_names(4) == ("open", "closed")
+    assert H.substyle_names(5) == ("bar-first",)
+    assert sum(len(e) > 1 for e in H.SUBSTYLES.values()) == 9
 
 
 def test_substyles_drawn_with_their_probabilities():
@@ -170,8 +174,7 @@ def test_four_ends_at_the_foot_of_the_stem(batch):
         lo, hi, size = _box(p)
         assert hi[1] - p[-1, 1] < 0.05 * size[1]
         assert p[-1, 0] > lo[0] + 0.2 * size[0]  # the stem is not the left side
-        if sub != "bar-first":
-            assert p[0, 1] - lo[1] < 0.3 * size[1]  # starts at the top
+        assert p[0, 1] - lo[1] < 0.3 * size[1]  # starts at the top
         # The stem is drawn last, from the top: the last fifth heads down.
         last = _part(p, 0.8, 1.0)
         assert last[-1, 1] - last[0, 1] > 0.1 * size[1]
@@ -182,7 +185,7 @@ def test_five_bar_bowl_clockwise(batch):
         lo, hi, size = _box(p)
         cx = 0.5 * (lo[0] + hi[0])
         assert p[0, 1] - lo[1] < 0.2 * size[1]
-        assert (p[0, 0] > cx) if sub == "bar-first" else (p[0, 0] < cx)
+        assert p[0, 0] > cx  # the bar from right to left
         assert _signed_area(_part(p, 0.55, 1.0)) > 0  # the bowl clockwise
         assert hi[1] - p[-1, 1] < 0.35 * size[1] and p[-1, 0] < cx + 0.1 * size[0]
 
