@@ -13,10 +13,20 @@ DMP parameters the authors train on: the 50 weights, goal (x, y) and start (x, y
   encoder, no pooling and no activation after the convolutions (20480 features, 12.4 M
   parameters).
 
+Style code: a network built with ``n_styles > 0`` takes, besides the image, a one-hot code of
+the pen convention to follow, concatenated to the encoder's features (IMEDNet: to the
+flattened image) before the fully connected layers. A digit's image does not say where the
+pen starts or which way it turns (the paper's generator starts a 0 at its rightmost point and
+goes round counter-clockwise from there, people start it at the top; the paper's 9 draws its
+head clockwise, people counter-clockwise): the code says which convention to write in. The
+model file names the codes (``styles``, e.g. ``["paper", "human"]``) and the one users'
+images need (``default_style``, ``"human"``). ``n_styles = 0`` is the original architecture;
+files without styles load unchanged.
+
 A model file (:func:`save_model`, :func:`load_model`) is one ``torch.save`` dictionary of plain
 values (strings, numbers, lists, tensors), loadable with ``torch.load(weights_only=True)``:
-architecture name and keyword arguments, state dict, parameter scaler, DMP constants, a
-description of the training data and the measured metrics.
+architecture name and keyword arguments, state dict, parameter scaler, DMP constants, the style
+names and default, a description of the training data and the measured metrics.
 """
 
 from __future__ import annotations
@@ -47,10 +57,17 @@ __all__ = [
     "load_model",
     "default_model_path",
     "MODEL_FORMAT",
+    "PAPER_STYLE",
+    "HUMAN_STYLE",
+    "style_tensor",
 ]
 
 MODEL_FORMAT = "handwrite-model"
-MODEL_FORMAT_VERSION = 1
+MODEL_FORMAT_VERSION = 2  # 2: style codes (files without styles are still written as version 1)
+PAPER_STYLE = "paper"
+"""The pen conventions of the paper's generator (the five synthetic test sets)."""
+HUMAN_STYLE = "human"
+"""The conventions people write with (:mod:`handwriting.human_digits`, real handwriting)."""
 IMAGE_SIZE = 40
 N_OUT = 54  # 55 DMP parameters without tau
 
@@ -98,12 +115,62 @@ def _xavier_init(module: nn.Module) -> None:
                 nn.init.zeros_(m.bias)
 
 
+def style_tensor(style: torch.Tensor | np.ndarray | Sequence[int] | None, n_styles: int, batch: int) -> torch.Tensor | None:
+    """A style code as a float (B, n_styles) one-hot tensor.
+
+    Parameters
+    ----------
+    style : (B,) integer indices, (B, n_styles) codes, or None
+        None only for a network without styles (``n_styles == 0``).
+    n_styles : int
+    batch : int
+        The batch size B the codes must match.
+
+    Returns
+    -------
+    (B, n_styles) float32 tensor, or None when ``n_styles == 0``.
+
+    Raises
+    ------
+    ModelError
+        A code for a network without styles, none for one with styles, an index out of range or
+        a shape that does not match.
+    """
+    if n_styles == 0:
+        if style is not None:
+            raise ModelError("this network has no style input; pass no style")
+        return None
+    if style is None:
+        raise ModelError(f"this network takes a style code ({n_styles} styles); pass one per image")
+    t = torch.as_tensor(style)
+    if t.ndim == 1:
+        if t.dtype.is_floating_point or t.dtype == torch.bool:
+            raise ModelError("style indices must be integers")
+        if t.numel() and (int(t.min()) < 0 or int(t.max()) >= n_styles):
+            raise ModelError(f"style index out of range 0..{n_styles - 1}")
+        t = nn.functional.one_hot(t.long(), n_styles).float()
+    if t.shape != (batch, n_styles):
+        raise ModelError(f"expected {batch} style codes of {n_styles} entries, got shape {tuple(t.shape)}")
+    return t.float()
+
+
+def _concat_style(features: torch.Tensor, style: Any, n_styles: int) -> torch.Tensor:
+    code = style_tensor(style, n_styles, features.shape[0])
+    return features if code is None else torch.cat([features, code.to(features.dtype)], dim=1)
+
+
 def _as_nchw(x: torch.Tensor) -> torch.Tensor:
     if x.ndim == 3:
         x = x[:, None]
     if x.ndim != 4 or x.shape[1] != 1 or x.shape[2] != IMAGE_SIZE or x.shape[3] != IMAGE_SIZE:
         raise ImageError(f"expected images of shape (N, 40, 40) or (N, 1, 40, 40), got {tuple(x.shape)}")
     return x
+
+
+def _check_n_styles(n: Any) -> int:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 0 <= int(n) <= 64:
+        raise ModelError(f"n_styles must be an integer in [0, 64], got {n!r}")
+    return int(n)
 
 
 class IMEDNet(nn.Module):
@@ -119,8 +186,11 @@ class IMEDNet(nn.Module):
         Dropout after the encoder's hidden layers (0 = none).
     batchnorm : bool
         BatchNorm before each hidden activation.
+    n_styles : int
+        Size of the one-hot style code appended to the flattened image (0 = no style input).
 
-    Input (N, 40, 40) or (N, 1, 40, 40) float32; output (N, 54) scaled DMP parameters.
+    Input (N, 40, 40) or (N, 1, 40, 40) float32 (and, with styles, one code per image, see
+    :func:`style_tensor`); output (N, 54) scaled DMP parameters.
     """
 
     def __init__(
@@ -129,17 +199,19 @@ class IMEDNet(nn.Module):
         activation: str = "tanh",
         dropout: float = 0.0,
         batchnorm: bool = False,
+        n_styles: int = 0,
     ):
         super().__init__()
         self.hidden = tuple(int(h) for h in hidden)
+        self.n_styles = _check_n_styles(n_styles)
         # Dropout only in the wide encoder layers, not around the 20-unit bottleneck.
         n_wide = sum(1 for h in self.hidden if h > 35)
-        self.mlp = _mlp(IMAGE_SIZE * IMAGE_SIZE, self.hidden, N_OUT, activation, dropout, batchnorm, n_wide)
+        self.mlp = _mlp(IMAGE_SIZE * IMAGE_SIZE + self.n_styles, self.hidden, N_OUT, activation, dropout, batchnorm, n_wide)
         _xavier_init(self)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, style: Any = None) -> torch.Tensor:
         x = _as_nchw(x)
-        return self.mlp(x.flatten(1))
+        return self.mlp(_concat_style(x.flatten(1), style, self.n_styles))
 
 
 class ConvEncoder(nn.Module):
@@ -197,8 +269,12 @@ class CIMEDNet(nn.Module):
         Dropout after the wide fully connected layers (0 = none).
     batchnorm : bool
         BatchNorm before each fully connected hidden activation.
+    n_styles : int
+        Size of the one-hot style code concatenated to the convolutional features before the
+        fully connected layers (0 = no style input, the original architecture).
 
-    Input (N, 40, 40) or (N, 1, 40, 40) float32; output (N, 54) scaled DMP parameters.
+    Input (N, 40, 40) or (N, 1, 40, 40) float32 (and, with styles, one code per image, see
+    :func:`style_tensor`); output (N, 54) scaled DMP parameters.
     """
 
     def __init__(
@@ -209,16 +285,18 @@ class CIMEDNet(nn.Module):
         conv_activation: str | None = None,
         dropout: float = 0.0,
         batchnorm: bool = False,
+        n_styles: int = 0,
     ):
         super().__init__()
         self.encoder = ConvEncoder(pooling, conv_activation)
         self.hidden = tuple(int(h) for h in hidden)
+        self.n_styles = _check_n_styles(n_styles)
         n_wide = sum(1 for h in self.hidden if h > 35)
-        self.mlp = _mlp(self.encoder.n_features, self.hidden, N_OUT, activation, dropout, batchnorm, n_wide)
+        self.mlp = _mlp(self.encoder.n_features + self.n_styles, self.hidden, N_OUT, activation, dropout, batchnorm, n_wide)
         _xavier_init(self)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.mlp(self.encoder(_as_nchw(x)))
+    def forward(self, x: torch.Tensor, style: Any = None) -> torch.Tensor:
+        return self.mlp(_concat_style(self.encoder(_as_nchw(x)), style, self.n_styles))
 
     def conv_parameters(self) -> list[nn.Parameter]:
         """The convolution weights and biases (frozen in the "frozen" regime)."""
@@ -361,6 +439,17 @@ class HandwritingModel:
     dmp_config : DMPConfig
     info : dict
         Training data description, training settings and measured metrics (plain values).
+    styles : list of str
+        Names of the network's style codes, in code order (e.g. ``["paper", "human"]``); empty
+        for a network without a style input.
+    default_style : str, optional
+        The style used when a prediction names none (one of ``styles``; None without styles).
+
+    Raises
+    ------
+    ModelError
+        ``styles`` does not match the network's style input, repeats a name, or
+        ``default_style`` is not one of them.
     """
 
     net: nn.Module
@@ -369,9 +458,43 @@ class HandwritingModel:
     scaler: ParamScaler
     dmp_config: DMPConfig = field(default_factory=DMPConfig)
     info: dict = field(default_factory=dict)
+    styles: list[str] = field(default_factory=list)
+    default_style: str | None = None
 
     def __post_init__(self) -> None:
         self.net.eval()
+        self.styles = [str(s) for s in self.styles]
+        n = int(getattr(self.net, "n_styles", 0))
+        if len(self.styles) != n:
+            raise ModelError(f"the network takes {n} style codes but the model names {len(self.styles)} styles")
+        if len(set(self.styles)) != len(self.styles):
+            raise ModelError(f"style names repeat: {self.styles}")
+        if n == 0:
+            if self.default_style is not None:
+                raise ModelError("a model without styles has no default style")
+        else:
+            if self.default_style is None:
+                self.default_style = HUMAN_STYLE if HUMAN_STYLE in self.styles else self.styles[0]
+            if self.default_style not in self.styles:
+                raise ModelError(f"default style {self.default_style!r} is not one of the model's styles ({', '.join(self.styles)})")
+
+    def style_index(self, style: str | None = None) -> int | None:
+        """The code index of ``style`` (None: the default style); None for a model without styles.
+
+        Raises
+        ------
+        ModelError
+            An unknown style (the message lists the valid ones), or a named style for a model
+            without styles.
+        """
+        if not self.styles:
+            if style is None:
+                return None
+            raise ModelError(f"this model has no style codes; it cannot follow style {style!r} (pass no style)")
+        name = self.default_style if style is None else style
+        if not isinstance(name, str) or name not in self.styles:
+            raise ModelError(f"unknown style {name!r} (choose from {', '.join(self.styles)})")
+        return self.styles.index(name)
 
     def _batch(self, images: np.ndarray) -> tuple[torch.Tensor, bool]:
         x = np.asarray(images, dtype=np.float32)
@@ -385,35 +508,54 @@ class HandwritingModel:
         return torch.from_numpy(np.ascontiguousarray(x)), single
 
     @torch.no_grad()
-    def predict_scaled(self, images: np.ndarray, batch_size: int = 1024) -> np.ndarray:
-        """(N, 40, 40) -> (N, 54) network outputs (scaled parameters)."""
+    def predict_scaled(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
+        """(N, 40, 40) -> (N, 54) network outputs (scaled parameters); ``style`` as in :meth:`predict_dmp`."""
+        k = self.style_index(style)
         x, _ = self._batch(images)
         self.net.eval()
-        outs = [self.net(x[i : i + batch_size]).double().numpy() for i in range(0, len(x), batch_size)]
+        outs = []
+        for i in range(0, len(x), batch_size):
+            xb = x[i : i + batch_size]
+            out = self.net(xb) if k is None else self.net(xb, torch.full((len(xb),), k, dtype=torch.long))
+            outs.append(out.double().numpy())
         return np.concatenate(outs) if outs else np.zeros((0, N_OUT))
 
-    def predict_dmp(self, images: np.ndarray, batch_size: int = 1024) -> np.ndarray:
+    def predict_dmp(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
         """DMP parameters of each image.
 
         Parameters
         ----------
         images : (N, 40, 40) float32 array (or one (40, 40) image)
             Preprocessed network inputs (:func:`handwriting.preprocess`), white ink on black.
+        style : str, optional
+            The pen convention to write in, one of :attr:`styles` (None: :attr:`default_style`,
+            ``"human"`` for the shipped model: how people write; ``"paper"``: the paper's
+            generator). A model without styles takes None only.
+        batch_size : int
+            Images per forward pass.
 
         Returns
         -------
         (N, 55) float64 array (or (55,) for one image) in network-input pixels, tau in s.
+
+        Raises
+        ------
+        ImageError
+            Wrong shape, NaN or infinite pixels.
+        ModelError
+            An unknown style (the message lists the valid ones).
         """
         single = np.ndim(images) == 2
-        p = self.scaler.unscale(self.predict_scaled(images, batch_size), self.dmp_config)
+        p = self.scaler.unscale(self.predict_scaled(images, style, batch_size=batch_size), self.dmp_config)
         return p[0] if single else p
 
-    def predict_trajectories(self, images: np.ndarray, batch_size: int = 1024) -> np.ndarray:
+    def predict_trajectories(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
         """Pen paths of each image: (N, 40, 40) -> (N, 301, 2) pixel coordinates (x right, y down).
 
         The DMP's accurate (RK4) roll-out at t_k = k tau / 300; (301, 2) for one (40, 40) image.
+        ``style`` as in :meth:`predict_dmp`.
         """
-        return dmpmod.rollout(self.predict_dmp(images, batch_size), self.dmp_config)
+        return dmpmod.rollout(self.predict_dmp(images, style, batch_size=batch_size), self.dmp_config)
 
     @property
     def n_parameters(self) -> int:
@@ -421,9 +563,9 @@ class HandwritingModel:
 
     def to_file_dict(self) -> dict:
         """The plain dictionary written by :func:`save_model`."""
-        return {
+        d = {
             "format": MODEL_FORMAT,
-            "version": MODEL_FORMAT_VERSION,
+            "version": MODEL_FORMAT_VERSION if self.styles else 1,
             "arch": self.arch,
             "arch_kwargs": _plain(self.arch_kwargs),
             "state_dict": {k: v.detach().cpu().clone() for k, v in self.net.state_dict().items()},
@@ -431,6 +573,10 @@ class HandwritingModel:
             "dmp_config": self.dmp_config.to_dict(),
             "info": _plain(self.info),
         }
+        if self.styles:
+            d["styles"] = list(self.styles)
+            d["default_style"] = self.default_style
+        return d
 
     @classmethod
     def from_file_dict(cls, d: Mapping[str, Any], source: str = "model") -> "HandwritingModel":
@@ -445,14 +591,16 @@ class HandwritingModel:
             net.load_state_dict(d["state_dict"])
             scaler = ParamScaler.from_dict(d["scaler"])
             cfg = DMPConfig.from_dict(dict(d["dmp_config"]))
+            styles = [str(s) for s in d.get("styles", [])]
+            default = d.get("default_style")
+            for p in net.parameters():
+                p.requires_grad_(False)
+            return cls(net, arch, kwargs, scaler, cfg, dict(d.get("info", {})), styles, None if default is None else str(default))
         except ModelError as exc:
             raise ModelError(f"{source}: {exc}") from None
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
             text = " ".join(str(exc).split())[:200]
             raise ModelError(f"{source} is malformed: {type(exc).__name__}: {text}") from None
-        for p in net.parameters():
-            p.requires_grad_(False)
-        return cls(net, arch, kwargs, scaler, cfg, dict(d.get("info", {})))
 
 
 def _plain(v: Any) -> Any:

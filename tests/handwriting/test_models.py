@@ -193,3 +193,101 @@ def test_shipped_model_loads_lazily():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["cimednet", "(2,", "301,", "2)"]
+
+
+# ------------------------------------------------------------------------------------ style codes
+
+
+@pytest.mark.parametrize("arch,kwargs,n_params,width", [
+    ("imednet", {}, 6_381_299, 1500), ("cimednet", {"pooling": True}, 720_779, 600)], ids=["imednet", "cimednet"])
+def test_style_code_adds_one_input_per_style(arch, kwargs, n_params, width):
+    torch.manual_seed(0)
+    plain = build_network(arch, **kwargs)
+    styled = build_network(arch, n_styles=2, **kwargs)
+    assert count_parameters(styled) == n_params + 2 * width  # only the first layer grows
+    assert styled.mlp[0].in_features == plain.mlp[0].in_features + 2
+    # n_styles = 0 is the original architecture: same tensors, same shapes
+    assert {k: v.shape for k, v in plain.state_dict().items()} == {
+        k: v.shape for k, v in build_network(arch, n_styles=0, **kwargs).state_dict().items()}
+    x = torch.rand(4, 40, 40)
+    idx = torch.tensor([0, 1, 1, 0])
+    with torch.no_grad():
+        by_index = styled(x, idx)
+        by_onehot = styled(x, torch.nn.functional.one_hot(idx, 2).float())
+        swapped = styled(x, 1 - idx)
+    torch.testing.assert_close(by_index, by_onehot)
+    assert by_index.shape == (4, 54)
+    assert float((by_index - swapped).abs().min(dim=1).values.min()) > 0  # the code changes every output row
+
+
+def test_style_code_errors():
+    styled, plain = CIMEDNet(n_styles=2), CIMEDNet()
+    x = torch.rand(3, 40, 40)
+    with pytest.raises(ModelError, match="takes a style code"):
+        styled(x)
+    with pytest.raises(ModelError, match="no style input"):
+        plain(x, torch.zeros(3, dtype=torch.long))
+    with pytest.raises(ModelError, match="out of range"):
+        styled(x, torch.tensor([0, 2, 1]))
+    with pytest.raises(ModelError, match="3 style codes"):
+        styled(x, torch.tensor([0, 1]))
+    with pytest.raises(ModelError, match="integers"):
+        styled(x, torch.tensor([0.0, 1.0, 1.0]))
+    with pytest.raises(ModelError, match="n_styles"):
+        CIMEDNet(n_styles=-1)
+
+
+def _styled_model(rng, styles=("paper", "human"), default=None) -> HandwritingModel:
+    torch.manual_seed(3)
+    kw = {"pooling": True, "n_styles": len(styles)}
+    return HandwritingModel(build_network("cimednet", **kw), "cimednet", kw, ParamScaler.fit(_params(rng)),
+                            dmp.DMPConfig(), {}, list(styles), default)
+
+
+def test_model_styles_default_and_refusals(rng):
+    m = _styled_model(rng)
+    assert m.styles == ["paper", "human"] and m.default_style == "human"  # what users' images need
+    x = rng.random((4, 40, 40)).astype(np.float32)
+    human, paper = m.predict_dmp(x, "human"), m.predict_dmp(x, "paper")
+    np.testing.assert_array_equal(m.predict_dmp(x), human)
+    assert np.abs(human - paper).max() > 1e-3
+    np.testing.assert_allclose(m.predict_trajectories(x[0], "paper"), dmp.rollout(paper[0]), atol=1e-4)
+    with pytest.raises(ModelError, match=r"unknown style 'cursive' \(choose from paper, human\)"):
+        m.predict_dmp(x, "cursive")
+    with pytest.raises(ModelError, match="unknown style 3"):
+        m.predict_dmp(x, 3)  # a batch size given where the style goes
+    plain = _model(rng)
+    assert plain.styles == [] and plain.default_style is None
+    np.testing.assert_array_equal(plain.predict_dmp(x, None), plain.predict_dmp(x))
+    with pytest.raises(ModelError, match="no style codes"):
+        plain.predict_dmp(x, "human")
+    assert _styled_model(rng, default="paper").default_style == "paper"
+    assert _styled_model(rng, styles=("paper",)).default_style == "paper"
+    with pytest.raises(ModelError, match="takes 2 style codes but the model names 1"):
+        HandwritingModel(CIMEDNet(n_styles=2), "cimednet", {"n_styles": 2}, ParamScaler.fit(_params(rng)), styles=["human"])
+    with pytest.raises(ModelError, match="not one of the model's styles"):
+        _styled_model(rng, default="cursive")
+    with pytest.raises(ModelError, match="repeat"):
+        _styled_model(rng, styles=("human", "human"))
+    with pytest.raises(ModelError, match="no default style"):
+        HandwritingModel(CIMEDNet(), "cimednet", {}, ParamScaler.fit(_params(rng)), default_style="human")
+
+
+def test_styled_model_file_round_trip_and_old_files_unchanged(tmp_path, rng):
+    m = _styled_model(rng, default="paper")
+    x = rng.random((3, 40, 40)).astype(np.float32)
+    m2 = load_model(save_model(m, tmp_path / "styled.pt"))
+    assert m2.styles == ["paper", "human"] and m2.default_style == "paper"
+    for s in ("paper", "human"):
+        np.testing.assert_array_equal(m2.predict_dmp(x, s), m.predict_dmp(x, s))
+    d = torch.load(tmp_path / "styled.pt", weights_only=True)
+    assert d["version"] == 2 and d["styles"] == ["paper", "human"] and d["arch_kwargs"]["n_styles"] == 2
+    # A model without styles writes the file it always wrote: version 1, no style keys.
+    plain = _model(rng).to_file_dict()
+    assert plain["version"] == 1 and "styles" not in plain and "default_style" not in plain
+    assert "n_styles" not in plain["arch_kwargs"]
+    # A file naming more styles than its network has is refused with the file's name.
+    d["styles"] = ["paper", "human", "other"]
+    torch.save(d, tmp_path / "bad.pt")
+    with pytest.raises(ModelError, match="bad.pt.*3 styles"):
+        load_model(tmp_path / "bad.pt")
