@@ -3,10 +3,16 @@
 One function does the work, :func:`train`, driven by a :class:`TrainConfig`:
 
 1. Data: dataset files (:func:`handwriting.datasets.load_dataset`) and/or sets generated on the
-   spot (:class:`GenSpec`: s-MNIST digits of a given seed, count and :class:`DigitStyle`),
-   concatenated, then split 70/15/15 (:func:`handwriting.datasets.split_indices`); the network
-   trains on the 70 %, early stopping watches the 15 % validation part, the last 15 % is unused
-   (test sets are generated fresh by :mod:`handwriting.evaluate`).
+   spot (:class:`GenSpec`: s-MNIST digits of a given seed, count and :class:`DigitStyle`, or
+   the ``human`` set of :mod:`handwriting.human_digits`), concatenated, then split 70/15/15
+   (:func:`handwriting.datasets.split_indices`); the network trains on the 70 %, early stopping
+   watches the 15 % validation part, the last 15 % is unused (test sets are generated fresh by
+   :mod:`handwriting.evaluate`).
+   Each source carries its pen convention, its *style*: the paper's variants are ``"paper"``,
+   the ``human`` variant is ``"human"`` (:func:`source_style`). With more than one style in
+   the pool (or ``styles`` given) the network gets a one-hot style code beside the image
+   (:mod:`handwriting.models`), each sample the code of its source; validation reports each
+   style's error and early stopping watches their unweighted mean.
 2. CIMEDNet's convolutions are pre-trained as a digit classifier (:mod:`handwriting.mnist`) on
    MNIST IDX files (``mnist_dir``), or taken from a saved classifier, or, without either, on
    the labelled synthetic training digits (recorded in the model file).
@@ -46,6 +52,8 @@ from torch import nn
 from handwriting import dmp as dmpmod
 from handwriting.errors import DatasetError, ModelError
 from handwriting.models import (
+    HUMAN_STYLE,
+    PAPER_STYLE,
     CIMEDNet,
     HandwritingModel,
     ParamScaler,
@@ -57,6 +65,8 @@ from handwriting.models import (
 
 __all__ = [
     "GenSpec",
+    "STYLES",
+    "source_style",
     "TrainConfig",
     "TrainResult",
     "AUGMENTATIONS",
@@ -71,6 +81,14 @@ AUGMENTATIONS = ("saltpepper", "awgn", "blur", "contrast", "stroke", "clutter")
 LOSSES = ("params", "trajectory", "both")
 CHECKPOINT_NAME = "checkpoint.pt"
 CLASSIFIER_NAME = "classifier.pt"
+STYLES = (PAPER_STYLE, HUMAN_STYLE)
+"""The style codes a training source can carry, in the order a model lists them."""
+HUMAN_VARIANT = "human"
+
+
+def source_style(variant: str) -> str:
+    """The pen convention of a dataset variant: ``"human"`` for ``human``, else ``"paper"``."""
+    return HUMAN_STYLE if variant == HUMAN_VARIANT else PAPER_STYLE
 
 
 # --------------------------------------------------------------------------------------------
@@ -80,7 +98,7 @@ CLASSIFIER_NAME = "classifier.pt"
 
 @dataclass(frozen=True)
 class GenSpec:
-    """A training set generated on the spot: ``per_digit`` x 10 s-MNIST digits.
+    """A training set generated on the spot: ``per_digit`` x 10 digits of one variant.
 
     Attributes
     ----------
@@ -89,17 +107,33 @@ class GenSpec:
         Generation seed (keep it apart from the evaluation seed,
         :data:`handwriting.evaluate.DEFAULT_EVAL_SEED`).
     style : dict
-        :class:`handwriting.digits.DigitStyle` fields (empty: the authors' style).
+        Generator options: :class:`handwriting.digits.DigitStyle` fields for the paper's
+        variants (empty: the authors' style), :class:`handwriting.human_digits.HumanStyle`
+        fields for ``human`` (empty: its defaults).
+    variant : str
+        ``"s-mnist"`` (default), another of the paper's sets, or ``"human"``
+        (:func:`handwriting.datasets.make_dataset`); its style code is :func:`source_style`.
+    augment : float
+        ``human`` only: the share of samples given one of the paper's noise models at
+        generation (``make_dataset(..., augment=...)``).
+    workers : int
+        ``human`` only: generation processes (the arrays do not depend on it; not part of the
+        spec's identity).
     """
 
     per_digit: int = 2000
     seed: int = 0
     style: dict = field(default_factory=dict)
+    variant: str = "s-mnist"
+    augment: float = 0.0
+    workers: int = field(default=1, compare=False)
 
     @classmethod
     def parse(cls, text: str) -> "GenSpec":
-        """From ``"per_digit=2000,seed=0,width=1.5,width_jitter=0.5,sigma=0.5"``."""
-        from handwriting.digits import DigitStyle
+        """From ``"per_digit=2000,seed=0,width=1.5,width_jitter=0.5,sigma=0.5"`` or
+        ``"variant=human,per_digit=2000,seed=7,augment=0.3,workers=2"`` (HumanStyle ranges as
+        ``low:high``, e.g. ``width_px=2:5``)."""
+        from handwriting.datasets import ALL_VARIANTS
 
         kv: dict[str, Any] = {}
         for part in [p.strip() for p in text.split(",") if p.strip()]:
@@ -107,40 +141,92 @@ class GenSpec:
                 raise DatasetError(f"bad generation spec {text!r}: expected key=value items")
             k, v = (s.strip() for s in part.split("=", 1))
             kv[k.replace("-", "_")] = v
+        variant = kv.pop("variant", "s-mnist")
+        if variant not in ALL_VARIANTS:
+            raise DatasetError(f"bad generation spec {text!r}: unknown variant {variant!r} (choose from {', '.join(ALL_VARIANTS)})")
         try:
             per_digit = int(kv.pop("per_digit", 2000))
             seed = int(kv.pop("seed", 0))
+            augment = float(kv.pop("augment", 0.0))
+            workers = int(kv.pop("workers", 1))
         except ValueError:
-            raise DatasetError(f"bad generation spec {text!r}: per_digit and seed must be integers") from None
-        fields = {f.name: f.type for f in dataclasses.fields(DigitStyle)}
-        style: dict[str, Any] = {}
-        for k, v in kv.items():
-            if k not in fields:
-                raise DatasetError(
-                    f"bad generation spec {text!r}: unknown key {k!r} (choose from per_digit, seed, {', '.join(fields)})"
-                )
-            kind = str(fields[k])
-            if "bool" in kind:
+            raise DatasetError(f"bad generation spec {text!r}: per_digit, seed and workers must be integers, augment a number") from None
+        human = variant == HUMAN_VARIANT
+        if not human and (augment != 0.0 or workers != 1):
+            raise DatasetError(f"bad generation spec {text!r}: augment and workers apply to variant=human only")
+        if not (0.0 <= augment <= 1.0) or workers < 1:
+            raise DatasetError(f"bad generation spec {text!r}: augment must be in [0, 1] and workers >= 1")
+        style = _parse_style_options(text, kv, human)
+        if per_digit < 1 or seed < 0:
+            raise DatasetError(f"bad generation spec {text!r}: per_digit >= 1 and seed >= 0 needed")
+        spec = cls(per_digit, seed, style, variant, augment, workers)
+        try:
+            spec.generator_style()  # validates
+        except (TypeError, ValueError, DatasetError) as exc:
+            raise DatasetError(f"bad generation spec {text!r}: {exc}") from None
+        return spec
+
+    def generator_style(self) -> Any:
+        """The ``style`` argument of :func:`handwriting.datasets.make_dataset` (None: defaults)."""
+        if self.variant == HUMAN_VARIANT:
+            from handwriting.human_digits import HumanStyle
+
+            kw = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in self.style.items()}
+            return HumanStyle(**kw) if kw else None
+        from handwriting.digits import DigitStyle
+
+        return DigitStyle(**self.style)
+
+    @property
+    def code(self) -> str:
+        """The style code of this source (:func:`source_style`)."""
+        return source_style(self.variant)
+
+    def to_dict(self) -> dict:
+        return {"variant": self.variant, "per_digit": self.per_digit, "seed": self.seed, "style": _plain_style(self.style),
+                "augment": self.augment}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "GenSpec":
+        style = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(d.get("style", {})).items()}
+        return cls(int(d["per_digit"]), int(d["seed"]), style, str(d.get("variant", "s-mnist")), float(d.get("augment", 0.0)))
+
+
+def _plain_style(style: dict) -> dict:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in style.items()}
+
+
+def _parse_style_options(text: str, kv: dict[str, str], human: bool) -> dict[str, Any]:
+    """Typed generator options from ``key=value`` texts (DigitStyle or HumanStyle fields)."""
+    if human:
+        from handwriting.human_digits import HumanStyle as cls_
+    else:
+        from handwriting.digits import DigitStyle as cls_
+    fields = {f.name: str(f.type) for f in dataclasses.fields(cls_) if f.name != "preprocess"}
+    style: dict[str, Any] = {}
+    for k, v in kv.items():
+        if k not in fields:
+            extra = "augment, workers, " if human else ""
+            raise DatasetError(
+                f"bad generation spec {text!r}: unknown key {k!r} (choose from variant, per_digit, seed, {extra}{', '.join(fields)})"
+            )
+        kind = fields[k]
+        try:
+            if kind.startswith("tuple"):
+                lo, hi = (float(t) for t in v.split(":"))
+                style[k] = (lo, hi)
+            elif "bool" in kind:
                 if v.lower() not in ("1", "0", "true", "false", "yes", "no", "on", "off"):
                     raise DatasetError(f"bad generation spec {text!r}: {k} must be true or false")
                 style[k] = v.lower() in ("1", "true", "yes", "on")
             elif "float" in kind or "int" in kind:
-                try:
-                    style[k] = float(v) if "float" in kind else int(v)
-                except ValueError:
-                    raise DatasetError(f"bad generation spec {text!r}: {k} must be a number") from None
+                style[k] = float(v) if "float" in kind else int(v)
             else:  # strings and other options are passed through as text
                 style[k] = v
-        if per_digit < 1 or seed < 0:
-            raise DatasetError(f"bad generation spec {text!r}: per_digit >= 1 and seed >= 0 needed")
-        try:
-            DigitStyle(**style)  # validates
-        except (TypeError, ValueError) as exc:
-            raise DatasetError(f"bad generation spec {text!r}: {exc}") from None
-        return cls(per_digit, seed, style)
-
-    def to_dict(self) -> dict:
-        return {"per_digit": self.per_digit, "seed": self.seed, "style": dict(self.style)}
+        except ValueError:
+            what = "low:high" if kind.startswith("tuple") else "a number"
+            raise DatasetError(f"bad generation spec {text!r}: {k} must be {what}") from None
+    return style
 
 
 @dataclass
@@ -189,6 +275,17 @@ class TrainConfig:
         Weights initialisation, shuffling, augmentation, dropout.
     threads : int
         torch intra-op threads.
+    styles : list of str, optional
+        The network's style codes, in order (a subset of :data:`STYLES` covering every
+        source's style). None: automatic, the sources' styles in the order of :data:`STYLES`
+        when there are two or more, no style input when all sources share one. ``[]``: no
+        style input whatever the sources (styles pooled blindly).
+    default_style : str, optional
+        The model's default style (None: ``"human"`` when it is one of the styles, else the
+        first).
+    augment_styles : list of str, optional
+        Styles whose samples get the on-the-fly ``augment`` (None: all). The ``human`` set
+        brings its own generation-time noise (``GenSpec.augment``).
     """
 
     arch: str = "cimednet"
@@ -221,6 +318,9 @@ class TrainConfig:
     aug_prob: float = 0.5
     seed: int = 0
     threads: int = 2
+    styles: list[str] | None = None
+    default_style: str | None = None
+    augment_styles: list[str] | None = None
 
     def __post_init__(self) -> None:
         if self.arch not in ("imednet", "cimednet"):
@@ -236,7 +336,15 @@ class TrainConfig:
         bad = [a for a in self.augment if a not in AUGMENTATIONS]
         if bad:
             raise ModelError(f"unknown augmentation {', '.join(bad)} (choose from {', '.join(AUGMENTATIONS)})")
-        self.gen = [g if isinstance(g, GenSpec) else GenSpec(**g) for g in self.gen]
+        self.gen = [g if isinstance(g, GenSpec) else GenSpec.from_dict(g) for g in self.gen]
+        for name, vals in (("styles", self.styles), ("augment_styles", self.augment_styles)):
+            bad = [v for v in (vals or []) if v not in STYLES]
+            if bad:
+                raise ModelError(f"unknown style {', '.join(map(repr, bad))} in {name} (choose from {', '.join(STYLES)})")
+            if vals is not None and len(set(vals)) != len(vals):
+                raise ModelError(f"{name} repeats a style: {vals}")
+        if self.default_style is not None and self.default_style not in STYLES:
+            raise ModelError(f"unknown default style {self.default_style!r} (choose from {', '.join(STYLES)})")
         if self.epochs < 1 or self.batch_size < 1 or self.patience < 1:
             raise ModelError("epochs, batch size and patience must be positive")
         if not (self.lr > 0 and math.isfinite(self.lr)):
@@ -261,8 +369,33 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> "TrainConfig":
         names = {f.name for f in dataclasses.fields(cls)}
         kw = {k: v for k, v in d.items() if k in names}
-        kw["gen"] = [GenSpec(int(g["per_digit"]), int(g["seed"]), dict(g.get("style", {}))) for g in kw.get("gen", [])]
+        kw["gen"] = [GenSpec.from_dict(g) for g in kw.get("gen", [])]
         return cls(**kw)
+
+    def resolve_styles(self, source_styles: Sequence[str]) -> tuple[list[str], str | None]:
+        """The network's style codes and the default style for sources of ``source_styles``.
+
+        Raises
+        ------
+        ModelError
+            ``styles`` leaves out a source's style, or ``default_style`` is not a code.
+        """
+        present = [s for s in STYLES if s in set(source_styles)]
+        if self.styles is None:
+            styles = present if len(present) > 1 else []
+        else:
+            styles = list(self.styles)
+            missing = [s for s in present if s not in styles] if styles else []
+            if missing:
+                raise ModelError(f"styles {styles} leave out the style of some training data ({', '.join(missing)})")
+        if not styles:
+            if self.default_style is not None:
+                raise ModelError("default_style needs style codes (styles)")
+            return [], None
+        default = self.default_style or (HUMAN_STYLE if HUMAN_STYLE in styles else styles[0])
+        if default not in styles:
+            raise ModelError(f"default style {default!r} is not one of the styles ({', '.join(styles)})")
+        return styles, default
 
 
 @dataclass
@@ -274,7 +407,9 @@ class TrainResult:
     model : HandwritingModel
         The best-validation weights.
     history : list of dict
-        Per epoch: ``epoch``, ``train_loss``, ``val_px`` (mean point distance), ``lr``, ``seconds``.
+        Per epoch: ``epoch``, ``train_loss``, ``val_px`` (the early-stopping criterion: the mean
+        point distance, px, averaged per style and then over the styles without weights),
+        ``val_px_by_style`` (``{style: px}``), ``lr``, ``seconds``.
     best_epoch : int
     best_val_px : float
     seconds : float
@@ -298,7 +433,8 @@ class TrainResult:
 @dataclass
 class TrainingData:
     """Arrays of the whole pool and the split (images (N, 40, 40) float32, trajectories
-    (N, 301, 2) float32, labels (N,), dmp (N, 55))."""
+    (N, 301, 2) float32, labels (N,), dmp (N, 55), sample_styles (N,) str: each sample's
+    source style)."""
 
     images: np.ndarray
     trajectories: np.ndarray
@@ -308,6 +444,12 @@ class TrainingData:
     val_idx: np.ndarray
     description: list[dict]
     fingerprint: str
+    sample_styles: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype="<U8"))
+
+    def style_indices(self, styles: Sequence[str]) -> np.ndarray:
+        """(N,) int64 code index of each sample in ``styles``."""
+        lookup = {s: i for i, s in enumerate(styles)}
+        return np.array([lookup[s] for s in self.sample_styles.tolist()], dtype=np.int64)
 
 
 def _fingerprint(*arrays: np.ndarray) -> str:
@@ -320,36 +462,50 @@ def _fingerprint(*arrays: np.ndarray) -> str:
 def load_training_data(cfg: TrainConfig, *, progress: bool = False) -> TrainingData:
     """Read the dataset files and generate the sets of ``cfg``, concatenate, split.
 
+    Each sample keeps its source's style (:func:`source_style` of the file's or spec's variant).
+
     Raises
     ------
     DatasetError
         A file is missing or malformed, or there are too few samples to split.
     """
     from handwriting.datasets import load_dataset, make_dataset, split_indices
-    from handwriting.digits import DigitStyle
 
     parts = []
     desc: list[dict] = []
+    styles: list[str] = []
     for path in cfg.data:
         ds = load_dataset(path)
         parts.append(ds)
-        desc.append({"file": Path(path).name, "variant": ds.variant, "seed": int(ds.seed), "n": len(ds)})
+        style = source_style(str(ds.variant))
+        styles += [style] * len(ds)
+        desc.append({"file": Path(path).name, "variant": ds.variant, "seed": int(ds.seed), "n": len(ds), "style_code": style})
     gens = cfg.gen if (cfg.gen or cfg.data) else [GenSpec()]
     for g in gens:
-        ds = make_dataset("s-mnist", per_digit=g.per_digit, seed=g.seed, progress=progress, style=DigitStyle(**g.style))
+        extra: dict[str, Any] = {"augment": g.augment, "workers": g.workers} if g.variant == HUMAN_VARIANT else {}
+        ds = make_dataset(g.variant, per_digit=g.per_digit, seed=g.seed, progress=progress, style=g.generator_style(), **extra)
         parts.append(ds)
-        desc.append({"generated": "s-mnist", **g.to_dict(), "n": len(ds)})
+        styles += [g.code] * len(ds)
+        d = g.to_dict()
+        variant = d.pop("variant")
+        if g.variant != HUMAN_VARIANT:
+            d.pop("augment")
+        desc.append({"generated": variant, **d, "n": len(ds), "style_code": g.code})
     images = np.concatenate([p.images for p in parts]).astype(np.float32)
     trajs = np.concatenate([p.trajectories for p in parts]).astype(np.float32)
     labels = np.concatenate([p.labels for p in parts]).astype(np.int64)
     params = np.concatenate([p.dmp for p in parts]).astype(np.float64)
+    sample_styles = np.array(styles)
     n = len(labels)
     if n < 10:
         raise DatasetError(f"training needs at least 10 samples, got {n}")
     tr, va, _te = split_indices(n, seed=cfg.split_seed)
     if len(va) == 0:
         raise DatasetError(f"{n} samples leave no validation samples")
-    return TrainingData(images, trajs, labels, params, tr, va, desc, _fingerprint(labels, images[:: max(1, n // 64)]))
+    fp_parts = [labels, images[:: max(1, n // 64)]]
+    if len(set(styles)) > 1:  # pools of one style keep the fingerprint they always had
+        fp_parts.append(np.array([STYLES.index(s) for s in styles], dtype=np.int64))
+    return TrainingData(images, trajs, labels, params, tr, va, desc, _fingerprint(*fp_parts), sample_styles)
 
 
 # --------------------------------------------------------------------------------------------
@@ -532,19 +688,33 @@ def _loss(out: torch.Tensor, target_scaled: torch.Tensor, true_traj: torch.Tenso
     return sum(terms)  # type: ignore[return-value]
 
 
+def _forward(net: nn.Module, x: torch.Tensor, codes: torch.Tensor | None) -> torch.Tensor:
+    return net(x) if codes is None else net(x, codes)
+
+
 @torch.no_grad()
-def _validate(net: nn.Module, x: torch.Tensor, traj: torch.Tensor, scaler: ParamScaler, bs: int = 1000) -> float:
+def _validate(net: nn.Module, x: torch.Tensor, traj: torch.Tensor, scaler: ParamScaler, codes: torch.Tensor | None = None,
+              bs: int = 1000) -> np.ndarray:
+    """(N,) mean point distance of each validation sample's roll-out, px."""
     net.eval()
-    total = 0.0
+    out = []
     for i in range(0, len(x), bs):
-        roll = dmpmod.rollout_torch(scaler.unscale_torch(net(x[i : i + bs])))
-        total += float(_traj_distance(roll, traj[i : i + bs]).sum())
-    return total / max(len(x), 1)
+        c = None if codes is None else codes[i : i + bs]
+        roll = dmpmod.rollout_torch(scaler.unscale_torch(_forward(net, x[i : i + bs], c)))
+        out.append(_traj_distance(roll, traj[i : i + bs]).double().numpy())
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def _val_by_style(dist: np.ndarray, styles: np.ndarray) -> tuple[float, dict[str, float]]:
+    """The early-stopping criterion (the unweighted mean of the styles' mean distances) and each
+    style's mean distance, px."""
+    by = {s: float(dist[styles == s].mean()) for s in STYLES if np.any(styles == s)}
+    return (float(np.mean(list(by.values()))) if by else math.inf), by
 
 
 def _check_resume_compatible(saved: TrainConfig, cfg: TrainConfig) -> None:
     keys = ("arch", "pooling", "hidden", "activation", "dropout", "batchnorm", "freeze_conv", "conv_lr_scale", "data", "gen",
-            "loss", "batch_size", "seed")
+            "loss", "batch_size", "seed", "styles", "default_style", "augment_styles")
     a, b = saved.to_dict(), cfg.to_dict()
     diff = [k for k in keys if a[k] != b[k]]
     if diff:
@@ -608,8 +778,12 @@ def train(
     dcfg = dmpmod.DEFAULT
     tr, va = data.train_idx, data.val_idx
     scaler = ParamScaler.fit(data.dmp[tr], dcfg) if ckpt is None else ParamScaler.from_dict(ckpt["scaler"])
+    styles, default_style = cfg.resolve_styles(data.sample_styles.tolist())
+    arch_kwargs = cfg.arch_kwargs()
+    if styles:
+        arch_kwargs["n_styles"] = len(styles)
 
-    net = build_network(cfg.arch, **cfg.arch_kwargs())
+    net = build_network(cfg.arch, **arch_kwargs)
     pre_info: dict | None = None
     if isinstance(net, CIMEDNet) and ckpt is None and cfg.pretrain == "auto":
         pre = _pretrain_conv(cfg, data, run_dir, say)
@@ -633,6 +807,14 @@ def train(
     s_tr = torch.from_numpy(scaler.scale(data.dmp[tr], dcfg).astype(np.float32))
     x_va = torch.from_numpy(np.ascontiguousarray(data.images[va]))
     t_va = torch.from_numpy(np.ascontiguousarray(data.trajectories[va]))
+    codes_all = torch.from_numpy(data.style_indices(styles)) if styles else None
+    c_tr = None if codes_all is None else codes_all[torch.from_numpy(tr)]
+    c_va = None if codes_all is None else codes_all[torch.from_numpy(va)]
+    va_styles = data.sample_styles[va]
+    # Which training samples the on-the-fly augmentation may touch (None: all).
+    aug_mask = None
+    if cfg.augment and cfg.augment_styles is not None:
+        aug_mask = torch.from_numpy(np.isin(data.sample_styles[tr], cfg.augment_styles))
     steps_per_epoch = math.ceil(len(tr) / cfg.batch_size)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, _lr_lambda(cfg, steps_per_epoch))
 
@@ -659,6 +841,8 @@ def train(
         f"{' (frozen convolutions)' if cfg.freeze_conv else ''}: {n_params} parameters "
         f"({count_parameters(net, trainable_only=True)} trainable), {len(tr)} train / {len(va)} val samples, "
         f"loss {cfg.loss}, augment {','.join(cfg.augment) or 'none'}"
+        f"{' (' + ','.join(cfg.augment_styles) + ' samples only)' if cfg.augment and cfg.augment_styles is not None else ''}, "
+        f"styles {','.join(styles) + ' (default ' + str(default_style) + ')' if styles else 'none'}"
     )
     t_start = time.perf_counter()
     stopped_early = False
@@ -680,15 +864,16 @@ def train(
                     continue
                 xb = x_tr[idx]
                 if cfg.augment:
-                    xb = augment_batch(xb, cfg.augment, gen, cfg.aug_prob)
-                loss = _loss(net(xb), s_tr[idx], t_tr[idx], scaler, cfg)
+                    aug = augment_batch(xb, cfg.augment, gen, cfg.aug_prob)
+                    xb = aug if aug_mask is None else torch.where(aug_mask[idx][:, None, None], aug, xb)
+                loss = _loss(_forward(net, xb, None if c_tr is None else c_tr[idx]), s_tr[idx], t_tr[idx], scaler, cfg)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
                 sched.step()
                 total += float(loss.detach()) * len(idx)
                 count += len(idx)
-            val = _validate(net, x_va, t_va, scaler)
+            val, val_by = _val_by_style(_validate(net, x_va, t_va, scaler, c_va), va_styles)
             if not math.isfinite(val):
                 raise ModelError(f"training diverged at epoch {epoch + 1} (validation distance {val}); lower the learning rate")
             if val < best_val:
@@ -700,6 +885,7 @@ def train(
                 "epoch": epoch + 1,
                 "train_loss": total / max(count, 1),
                 "val_px": val,
+                "val_px_by_style": val_by,
                 "lr": opt.param_groups[0]["lr"],
                 "seconds": time.perf_counter() - t_ep,
             }
@@ -718,6 +904,8 @@ def train(
                     "bad_epochs": bad_epochs,
                     "best_state": best_state,
                     "scaler": scaler.to_dict(),
+                    "styles": styles,
+                    "default_style": default_style,
                     "torch_rng": torch.get_rng_state(),
                     "data_fingerprint": data.fingerprint,
                     "pretraining": pre_info,
@@ -730,13 +918,15 @@ def train(
             bar.set_postfix(f"loss {rec['train_loss']:.4f} val {val:.4f} px best {best_val:.4f}@{best_epoch}")
             bar.update(1)
             if log_every and ((epoch + 1) % log_every == 0 or epoch + 1 == cfg.epochs):
+                per = " (" + ", ".join(f"{k} {v:.4f}" for k, v in val_by.items()) + ")" if len(val_by) > 1 else ""
                 say(
-                    f"epoch {epoch + 1}/{cfg.epochs}: loss {rec['train_loss']:.5f}, val {val:.4f} px, "
+                    f"epoch {epoch + 1}/{cfg.epochs}: loss {rec['train_loss']:.5f}, val {val:.4f} px{per}, "
                     f"best {best_val:.4f} px @ {best_epoch}, lr {rec['lr']:.2e}, {rec['seconds']:.1f} s/epoch"
                 )
         else:
             stopped_early = bad_epochs >= cfg.patience and len(history) < cfg.epochs
     seconds = prior_seconds + time.perf_counter() - t_start
+    best_by = next((h.get("val_px_by_style", {}) for h in history if h["epoch"] == best_epoch), {})
     net.load_state_dict(best_state)
     for p in net.parameters():
         p.requires_grad_(False)
@@ -759,10 +949,18 @@ def train(
             "augment": list(cfg.augment),
         },
         "pretraining": pre_info,
-        "metrics": {"val_mean_point_distance_px": round(best_val, 5)},
+        "metrics": {
+            "val_mean_point_distance_px": round(best_val, 5),
+            "val_mean_point_distance_px_by_style": {k: round(v, 5) for k, v in best_by.items()},
+            "early_stopping": "unweighted mean of the styles' validation mean point distances" if len(best_by) > 1
+            else "validation mean point distance",
+        },
         "n_parameters": count_parameters(net),
     }
-    model = HandwritingModel(net, cfg.arch, cfg.arch_kwargs(), scaler, dcfg, info)
+    if styles:
+        info["styles"] = {"codes": styles, "default": default_style,
+                          "augment_styles": list(cfg.augment_styles) if cfg.augment_styles is not None else list(styles)}
+    model = HandwritingModel(net, cfg.arch, arch_kwargs, scaler, dcfg, info, styles, default_style)
     return TrainResult(model, history, best_epoch, best_val, seconds, stopped_early)
 
 
@@ -780,7 +978,12 @@ def model_from_checkpoint(path: Path | str) -> HandwritingModel:
     try:
         ck = torch.load(p, map_location="cpu", weights_only=True)
         cfg = TrainConfig.from_dict(ck["config"])
-        net = build_network(cfg.arch, **cfg.arch_kwargs())
+        styles = [str(x) for x in ck.get("styles") or []]
+        default_style = ck.get("default_style")
+        kwargs = cfg.arch_kwargs()
+        if styles:
+            kwargs["n_styles"] = len(styles)
+        net = build_network(cfg.arch, **kwargs)
         net.load_state_dict(ck["best_state"])
         scaler = ParamScaler.from_dict(ck["scaler"])
     except ModelError:
@@ -790,7 +993,7 @@ def model_from_checkpoint(path: Path | str) -> HandwritingModel:
     for q in net.parameters():
         q.requires_grad_(False)
     info = {"checkpoint": {"epoch": int(ck["epoch"]), "best_epoch": int(ck["best_epoch"]), "best_val": float(ck["best_val"])}}
-    return HandwritingModel(net, cfg.arch, cfg.arch_kwargs(), scaler, dmpmod.DEFAULT, info)
+    return HandwritingModel(net, cfg.arch, kwargs, scaler, dmpmod.DEFAULT, info, styles, default_style)
 
 
 # --------------------------------------------------------------------------------------------
@@ -865,6 +1068,27 @@ def _hidden_list(text: str) -> list[int]:
     return v
 
 
+def _style_names(text: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if n not in STYLES]
+    if bad or not names or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"bad style list {text!r} (comma-separated, each once, from {', '.join(STYLES)})")
+    return names
+
+
+def _style_list_or_auto(text: str) -> list[str] | None:
+    low = text.strip().lower()
+    if low == "auto":
+        return None
+    if low == "none":
+        return []
+    return _style_names(text)
+
+
+def _style_list_or_all(text: str) -> list[str] | None:
+    return None if text.strip().lower() == "all" else _style_names(text)
+
+
 def _gen_spec(text: str) -> GenSpec:
     try:
         return GenSpec.parse(text)
@@ -900,8 +1124,9 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
                    help="only pre-train the digit classifier (MNIST with --mnist, else synthetic) and write it to --out")
     p.add_argument("--data", type=Path, nargs="+", default=[], help="dataset files (handwrite dataset) to train on")
     p.add_argument("--gen", type=_gen_spec, action="append", default=[],
-                   help="generate an s-MNIST training set: 'per_digit=2000,seed=0[,width=..,width_jitter=..,sigma=..,"
-                   "salt_pepper=..,antialias=..]' (repeatable; default, without --data: per_digit=2000,seed=0)")
+                   help="generate a training set: 'per_digit=2000,seed=0[,width=..,width_jitter=..,sigma=..,"
+                   "salt_pepper=..,antialias=..]' (s-MNIST, paper style) or 'variant=human,per_digit=2000,seed=7"
+                   "[,augment=0.3,workers=2]' (human style) (repeatable; default, without --data: per_digit=2000,seed=0)")
     p.add_argument("--split-seed", type=_nonneg_int, default=0, help="seed of the 70/15/15 split")
     p.add_argument("--epochs", type=_pos_int, default=300)
     p.add_argument("--patience", type=_pos_int, default=60, help="early stop after this many epochs without improvement")
@@ -917,6 +1142,14 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
     p.add_argument("--augment", type=_augment_list, default=[],
                    help=f"on-the-fly augmentations, comma-separated: {', '.join(AUGMENTATIONS)}")
     p.add_argument("--aug-prob", type=_fraction, default=0.5, help="probability of each augmentation per sample")
+    p.add_argument("--augment-styles", type=_style_list_or_all, default=None,
+                   help=f"styles whose samples get --augment, comma-separated ({', '.join(STYLES)}; default all)")
+    p.add_argument("--styles", type=_style_list_or_auto, default=None,
+                   help="the network's style codes, comma-separated in order, 'none' for no style input, or 'auto' "
+                   "(default: the sources' styles when they differ; files and sets of variant human are 'human', "
+                   "the paper's variants 'paper')")
+    p.add_argument("--default-style", choices=STYLES, default=None,
+                   help="the model's default style (default: human when it is a code, else the first)")
     p.add_argument("--seed", type=_nonneg_int, default=0)
     p.add_argument("--threads", type=_pos_int, default=None, help="torch threads (default min(2, CPUs))")
     p.add_argument("--log-every", type=_pos_int, default=10, help="epochs between status lines")
@@ -956,6 +1189,9 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         aug_prob=args.aug_prob,
         seed=args.seed,
         threads=args.threads or max(1, min(2, os.cpu_count() or 1)),
+        styles=args.styles,
+        default_style=args.default_style,
+        augment_styles=args.augment_styles,
     )
 
 
@@ -971,13 +1207,14 @@ def cli_train(argv: Sequence[str], parser_cls: type) -> int:
     parent = out.parent if str(out.parent) else Path(".")
     if parent.exists() and not os.access(parent, os.W_OK):
         raise OutputError(f"cannot write {str(out)!r}: folder {str(parent)!r} is not writable")
-    for d in args.data:  # fail fast, before any pre-training
-        load_dataset(d)
+    variants = [str(load_dataset(d).variant) for d in args.data]  # fail fast, before any pre-training
     if args.mnist is not None and not args.mnist.is_dir():
         raise DatasetError(f"MNIST folder {str(args.mnist)!r} does not exist")
     if args.pretrained_conv is not None and not args.pretrained_conv.is_file():
         raise ModelError(f"pre-trained classifier file {str(args.pretrained_conv)!r} does not exist")
     cfg = config_from_args(args)
+    gens = cfg.gen if (cfg.gen or cfg.data) else [GenSpec()]
+    cfg.resolve_styles([source_style(v) for v in variants] + [g.code for g in gens])  # fail fast too
     run_dir = args.run_dir or Path("runs") / out.stem
     if args.pretrain_only:
         torch.set_num_threads(cfg.threads)
@@ -988,9 +1225,12 @@ def cli_train(argv: Sequence[str], parser_cls: type) -> int:
         return 0
     res = train(cfg, run_dir=run_dir, resume=args.resume, progress=True, log_every=args.log_every)
     save_model(res.model, out)
+    by = res.model.info["metrics"].get("val_mean_point_distance_px_by_style", {})
+    per = " (" + ", ".join(f"{k} {v:.4f}" for k, v in by.items()) + ")" if len(by) > 1 else ""
+    styles = f"; styles {', '.join(res.model.styles)}, default {res.model.default_style}" if res.model.styles else ""
     print(
         f"wrote {out} ({res.model.arch}, {res.model.n_parameters} parameters): best validation "
-        f"{res.best_val_px:.4f} px mean point distance at epoch {res.best_epoch}, {len(res.history)} epochs, "
-        f"{res.seconds:.0f} s{' (stopped early)' if res.stopped_early else ''}"
+        f"{res.best_val_px:.4f} px mean point distance{per} at epoch {res.best_epoch}, {len(res.history)} epochs, "
+        f"{res.seconds:.0f} s{' (stopped early)' if res.stopped_early else ''}{styles}"
     )
     return 0

@@ -274,3 +274,95 @@ def test_conv_learning_rate_scale(tmp_path):
     assert groups[1]["lr"] == pytest.approx(0.1 * groups[0]["lr"])
     with pytest.raises(ModelError, match="conv_lr_scale"):
         _cfg(conv_lr_scale=0.0)
+
+
+# ------------------------------------------------------------------------------------ styles
+
+
+def _styled_cfg(**kw) -> TrainConfig:
+    gens = [GenSpec(per_digit=12, seed=3), GenSpec.parse("variant=human,per_digit=12,seed=4,augment=0.3")]
+    return _cfg(gen=gens, **kw)
+
+
+def test_gen_spec_parse_human():
+    g = GenSpec.parse("variant=human, per_digit=5, seed=7, augment=0.3, workers=2, width_px=2.5:4, taper=0.2")
+    assert (g.variant, g.per_digit, g.seed, g.augment, g.workers, g.code) == ("human", 5, 7, 0.3, 2, "human")
+    assert g.style == {"width_px": (2.5, 4.0), "taper": 0.2}
+    assert g.generator_style().width_px == (2.5, 4.0)
+    assert GenSpec.parse("per_digit=5").code == "paper"
+    # workers changes nothing in the data: not part of the spec's identity or its record
+    assert g == GenSpec.parse("variant=human,per_digit=5,seed=7,augment=0.3,width_px=2.5:4,taper=0.2")
+    assert GenSpec.from_dict(g.to_dict()) == g and "workers" not in g.to_dict()
+    for bad, text in [("variant=cursive", "unknown variant"), ("per_digit=5,augment=0.3", "variant=human only"),
+                      ("variant=human,augment=2", "augment must be in"), ("variant=human,width=1.5", "unknown key 'width'"),
+                      ("variant=human,width_px=3", "low:high"), ("variant=human,width_px=5:2", "width_px")]:
+        with pytest.raises(DatasetError, match=text):
+            GenSpec.parse(bad)
+
+
+def test_style_resolution():
+    assert _cfg().resolve_styles(["paper", "paper"]) == ([], None)  # one convention: the old network
+    assert _cfg().resolve_styles(["human", "paper"]) == (["paper", "human"], "human")
+    assert _cfg(default_style="paper").resolve_styles(["human", "paper"]) == (["paper", "human"], "paper")
+    assert _cfg(styles=["human"]).resolve_styles(["human"]) == (["human"], "human")
+    assert _cfg(styles=[]).resolve_styles(["human", "paper"]) == ([], None)  # pooled blindly, on request
+    with pytest.raises(ModelError, match="leave out.*human"):
+        _cfg(styles=["paper"]).resolve_styles(["human", "paper"])
+    with pytest.raises(ModelError, match="not one of the styles"):
+        _cfg(styles=["paper"], default_style="human").resolve_styles(["paper"])
+    with pytest.raises(ModelError, match="unknown style 'cursive'"):
+        _cfg(styles=["cursive"])
+    with pytest.raises(ModelError, match="repeats"):
+        _cfg(augment_styles=["paper", "paper"])
+
+
+def test_training_with_two_styles(tmp_path, rng):
+    from handwriting.train import model_from_checkpoint
+
+    res = train(_styled_cfg(epochs=3), run_dir=tmp_path, progress=False, log=lambda s: None)
+    m = res.model
+    assert m.styles == ["paper", "human"] and m.default_style == "human" and m.arch_kwargs["n_styles"] == 2
+    assert [s["style_code"] for s in m.info["data"]["sources"]] == ["paper", "human"]
+    for h in res.history:  # early stopping watches the unweighted mean of the two styles
+        by = h["val_px_by_style"]
+        assert set(by) == {"paper", "human"} and h["val_px"] == pytest.approx(0.5 * (by["paper"] + by["human"]))
+    assert m.info["metrics"]["val_mean_point_distance_px_by_style"] == {
+        k: round(v, 5) for k, v in res.history[res.best_epoch - 1]["val_px_by_style"].items()}
+    x = rng.random((4, 40, 40)).astype(np.float32)
+    assert np.abs(m.predict_dmp(x, "paper") - m.predict_dmp(x, "human")).max() > 1e-3
+    ck = model_from_checkpoint(tmp_path / "checkpoint.pt")
+    assert ck.styles == m.styles and ck.default_style == m.default_style
+    np.testing.assert_array_equal(ck.predict_dmp(x, "paper"), m.predict_dmp(x, "paper"))
+    # the same pool without style codes: the original network
+    blind = train(_styled_cfg(epochs=1, styles=[]), run_dir=tmp_path / "blind", progress=False, log=lambda s: None)
+    assert blind.model.styles == [] and "n_styles" not in blind.model.arch_kwargs
+
+
+def test_augment_styles_leave_other_samples_alone(tmp_path):
+    # Augmentation restricted to a style the pool lacks changes nothing; on the pool's style it does.
+    kw = dict(epochs=2, augment=["awgn", "saltpepper"], aug_prob=1.0)
+    none = train(_cfg(epochs=2), run_dir=tmp_path / "a", progress=False, log=lambda s: None)
+    other = train(_cfg(augment_styles=["human"], **kw), run_dir=tmp_path / "b", progress=False, log=lambda s: None)
+    own = train(_cfg(augment_styles=["paper"], **kw), run_dir=tmp_path / "c", progress=False, log=lambda s: None)
+    assert [h["train_loss"] for h in other.history] == [h["train_loss"] for h in none.history]
+    assert [h["train_loss"] for h in own.history] != [h["train_loss"] for h in none.history]
+
+
+def test_cli_train_with_human_data_and_styles(tmp_path, capsys):
+    from handwriting.datasets import make_dataset, save_dataset
+
+    save_dataset(make_dataset("human", per_digit=4, seed=9), tmp_path / "human.npz")
+    out = tmp_path / "m.pt"
+    rc = main(["train", "--out", str(out), "--run-dir", str(tmp_path / "run"), "--gen", "per_digit=4,seed=1",
+               "--data", str(tmp_path / "human.npz"), "--default-style", "paper", "--augment", "awgn",
+               "--augment-styles", "paper", "--epochs", "1", "--no-pretrain", "--batch-size", "16", "--threads", "1"])
+    assert rc == 0, capsys.readouterr().err
+    m = load_model(out)
+    assert m.styles == ["paper", "human"] and m.default_style == "paper"
+    assert m.info["styles"]["augment_styles"] == ["paper"]
+    assert "styles paper, human, default paper" in capsys.readouterr().out
+    rc = main(["train", "--out", str(tmp_path / "n.pt"), "--data", str(tmp_path / "human.npz"), "--styles", "paper",
+               "--epochs", "1", "--no-pretrain"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and err[-1].startswith("handwrite: error:") and "leave out" in err[-1]
+    assert not (tmp_path / "n.pt").exists()
