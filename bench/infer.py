@@ -47,11 +47,15 @@ def main() -> None:
     import handwriting
     from handwriting.datasets import make_dataset
     from handwriting.evaluate import paper_measure
+    from handwriting.models import default_model_path
 
     t0 = time.perf_counter()
     model = handwriting.load_model(args.model)
     t_load = time.perf_counter() - t0
-    print(f"model: {args.model or 'shipped'} ({model.arch}, {model.n_parameters:,} parameters), loaded in {t_load * 1e3:.0f} ms")
+    styles = f", styles {'/'.join(model.styles)}, timed in the default style {model.default_style!r}" if model.styles else ""
+    size = Path(args.model or default_model_path()).stat().st_size
+    print(f"model: {args.model or 'shipped'} ({model.arch}, {model.n_parameters:,} parameters{styles}; file "
+          f"{size / 2**20:.2f} MiB), loaded in {t_load * 1e3:.0f} ms")
 
     ds = make_dataset("s-mnist", per_digit=1, seed=5)
     img8 = (np.clip(ds.images[3], 0, 1) * 255).astype(np.uint8)

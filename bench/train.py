@@ -1,6 +1,7 @@
 """Benchmark: training cost of the image-to-DMP networks on this machine.
 
-Prints, for IMEDNet, CIMEDNet with max-pooling and the authors' unpooled CIMEDNet:
+Prints, for IMEDNet, CIMEDNet with max-pooling (without and with a 2-style code, as shipped)
+and the authors' unpooled CIMEDNet:
   * the parameter count and model file size (float32);
   * the median time of one training step (forward, loss, backward, AdamW step) over
     ``--steps`` steps after 3 warm-up steps, for the parameter loss and the trajectory loss
@@ -40,10 +41,12 @@ def step_times(arch: str, kwargs: dict, loss: str, batch: int, steps: int, rng: 
     scaler = ParamScaler(np.full(54, -2000.0), np.full(54, 2000.0))
     cfg = TrainConfig(arch=arch, loss=loss)
     opt = torch.optim.AdamW(net.parameters(), lr=1e-3)
+    n_styles = int(kwargs.get("n_styles", 0))
+    codes = torch.from_numpy(rng.integers(0, n_styles, batch)) if n_styles else None
     out = []
     for i in range(steps + 3):
         t0 = time.perf_counter()
-        lval = _loss(net(x), target, traj, scaler, cfg)
+        lval = _loss(net(x) if codes is None else net(x, codes), target, traj, scaler, cfg)
         opt.zero_grad(set_to_none=True)
         lval.backward()
         opt.step()
@@ -64,7 +67,8 @@ def main() -> None:
     rng = np.random.default_rng(0)
     print(f"torch {torch.__version__}, {args.threads} threads, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} CPUs; batch {args.batch_size}; epoch = {N_EPOCH} samples")
-    variants = [("IMEDNet", "imednet", {}), ("CIMEDNet pooled", "cimednet", {"pooling": True})]
+    variants = [("IMEDNet", "imednet", {}), ("CIMEDNet pooled", "cimednet", {"pooling": True}),
+                ("CIMEDNet pooled, 2 styles", "cimednet", {"pooling": True, "n_styles": 2})]
     if not args.skip_unpooled:
         variants.append(("CIMEDNet unpooled (authors)", "cimednet", {"pooling": False}))
     print(f"{'network':<28}{'parameters':>12}{'file MiB':>10}{'loss':>12}{'step ms':>10}{'s / epoch':>11}")
