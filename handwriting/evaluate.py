@@ -12,11 +12,17 @@
   300 per digit = 3,000 samples, as the paper's noisy sets; the s-MNIST set is likewise a fresh
   3,000, not the 15 % split of the training file). Every prediction is the DMP's accurate
   roll-out (301 points), compared with the generated 301-point pen path.
-* Real handwriting (:func:`evaluate_real`): the hand-traced MNIST file. ``mode="pad"``: the
-  28 x 28 image zero-padded by 6 px per side to 40 x 40 (prediction - 6 = MNIST pixels);
-  ``mode="preprocess"``: the image through :func:`handwriting.images.preprocess`, the prediction
-  mapped back to MNIST pixels with the returned affine. Both paths resampled to 301 points by
-  arc length, then the same DTW measure, in MNIST pixels.
+* Real handwriting (:func:`evaluate_real`): the hand-traced MNIST file. ``mode="preprocess"``
+  (the default: the product's own path for any image): the image through
+  :func:`handwriting.images.preprocess`, the prediction mapped back to MNIST pixels with the
+  returned affine; ``mode="pad"``: the 28 x 28 image zero-padded by 6 px per side to 40 x 40
+  (prediction - 6 = MNIST pixels). Both paths resampled to 301 points by arc length, then the
+  same DTW measure, in MNIST pixels. Result rows: ``handtraced`` (preprocess) and
+  ``handtraced-pad``.
+* Styles: a model with style codes (:mod:`handwriting.models`) is asked for the ``"paper"``
+  style on the five synthetic sets (their pen paths follow the paper's generator) and for its
+  default style (``"human"`` for the shipped model) on real handwriting, unless a style is
+  given; every result says which style it used (None for a model without styles).
 """
 
 from __future__ import annotations
@@ -60,6 +66,32 @@ __all__ = [
 VARIANTS: tuple[str, ...] = ("s-mnist", "awgn-19.0", "awgn-9.5", "mb", "rc-awgn")
 DEFAULT_EVAL_SEED = 1000
 REAL_SET = "handtraced"
+"""Result name of the hand-traced set in ``preprocess`` mode (``handtraced-pad`` in ``pad`` mode)."""
+REAL_MODES = ("preprocess", "pad")
+PAPER_STYLE = "paper"
+
+
+def real_set_name(mode: str) -> str:
+    """``"handtraced"`` for ``mode="preprocess"``, ``"handtraced-pad"`` for ``"pad"``."""
+    if mode not in REAL_MODES:
+        raise DatasetError(f"unknown real-image mode {mode!r} (choose from {', '.join(REAL_MODES)})")
+    return REAL_SET if mode == "preprocess" else f"{REAL_SET}-{mode}"
+
+
+def set_style(model: Any, *, real: bool) -> str | None:
+    """The style a model is asked for by default: ``"paper"`` on the synthetic sets (when it has
+    that style; else its default), its default style on real handwriting; None for a model
+    without styles."""
+    styles = list(getattr(model, "styles", None) or [])
+    if not styles:
+        return None
+    if not real and PAPER_STYLE in styles:
+        return PAPER_STYLE
+    return getattr(model, "default_style", None) or styles[0]
+
+
+def _predict(model: Any, x: np.ndarray, style: str | None) -> np.ndarray:
+    return model.predict_trajectories(x) if style is None else model.predict_trajectories(x, style)
 
 # Table 1 of the paper (pixels, mean and std): trained on clean s-MNIST only.
 PAPER_TABLE1: dict[str, dict[str, tuple[float, float]]] = {
@@ -244,6 +276,10 @@ class SetResult:
         ``{digit: mean}`` (digits present only).
     values : (n,) array
         The per-sample measures, px.
+    style : str, optional
+        The style code the model was asked for (None: a model without styles).
+    mode : str, optional
+        Real handwriting only: ``"preprocess"`` or ``"pad"``.
     """
 
     name: str
@@ -252,25 +288,31 @@ class SetResult:
     n: int
     per_digit: dict[int, float] = field(default_factory=dict)
     values: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    style: str | None = None
+    mode: str | None = None
 
     @classmethod
-    def from_values(cls, name: str, values: np.ndarray, labels: np.ndarray) -> "SetResult":
+    def from_values(cls, name: str, values: np.ndarray, labels: np.ndarray, *, style: str | None = None,
+                    mode: str | None = None) -> "SetResult":
         v = np.asarray(values, dtype=np.float64)
         lab = np.asarray(labels)
         per = {int(d): float(v[lab == d].mean()) for d in np.unique(lab)}
-        return cls(name, float(v.mean()), float(v.std()), int(v.size), per, v)
+        return cls(name, float(v.mean()), float(v.std()), int(v.size), per, v, style, mode)
 
     def to_dict(self, *, paper: bool = True) -> dict:
-        d: dict[str, Any] = {"mean": round(self.mean, 4), "std": round(self.std, 4), "n": self.n}
+        d: dict[str, Any] = {"mean": round(self.mean, 4), "std": round(self.std, 4), "n": self.n, "style": self.style}
+        if self.mode is not None:
+            d["mode"] = self.mode
         d["per_digit"] = {str(k): round(x, 4) for k, x in self.per_digit.items()}
         if paper and self.name in VARIANTS:
             d["paper"] = {m: {"mean": row[self.name][0], "std": row[self.name][1]} for m, row in PAPER_TABLE1.items()}
         return d
 
 
-def evaluate_predictions(name: str, pred: np.ndarray, truth: np.ndarray, labels: np.ndarray) -> SetResult:
+def evaluate_predictions(name: str, pred: np.ndarray, truth: np.ndarray, labels: np.ndarray, *, style: str | None = None,
+                         mode: str | None = None) -> SetResult:
     """The paper's measure between predicted and true (B, 301, 2) paths, as a :class:`SetResult`."""
-    return SetResult.from_values(name, paper_measure(pred, truth), labels)
+    return SetResult.from_values(name, paper_measure(pred, truth), labels, style=style, mode=mode)
 
 
 def evaluate_model(
@@ -281,13 +323,18 @@ def evaluate_model(
     seed: int = DEFAULT_EVAL_SEED,
     progress: bool = False,
     on_set: Callable[[str], None] | None = None,
+    style: str | None = None,
 ) -> dict[str, SetResult]:
     """Table 1 for one model: every variant generated fresh (``per_digit`` x 10, ``seed``).
+
+    ``style``: the style code to ask for (None: :func:`set_style`, ``"paper"`` for a model
+    with that style, nothing for a model without styles; a model refuses a style it lacks).
 
     Returns ``{variant: SetResult}`` in the order given.
     """
     from handwriting.datasets import make_dataset
 
+    style = set_style(model, real=False) if style is None else style
     out: dict[str, SetResult] = {}
     for v in variants:
         if v not in VARIANTS:
@@ -295,8 +342,8 @@ def evaluate_model(
         if on_set is not None:
             on_set(v)
         ds = make_dataset(v, per_digit=per_digit, seed=seed, progress=progress)
-        pred = model.predict_trajectories(np.asarray(ds.images, dtype=np.float32))
-        out[v] = evaluate_predictions(v, pred, np.asarray(ds.trajectories, dtype=np.float64), ds.labels)
+        pred = _predict(model, np.asarray(ds.images, dtype=np.float32), style)
+        out[v] = evaluate_predictions(v, pred, np.asarray(ds.trajectories, dtype=np.float64), ds.labels, style=style)
     return out
 
 
@@ -358,7 +405,7 @@ def load_traces(path: Path | str) -> Traces:
     return Traces(images.astype(np.uint8), labels, paths)
 
 
-def real_inputs(traces: Traces, mode: str = "pad") -> tuple[np.ndarray, list[np.ndarray]]:
+def real_inputs(traces: Traces, mode: str = "preprocess") -> tuple[np.ndarray, list[np.ndarray]]:
     """Network inputs (N, 40, 40) and the 2 x 3 affines network px -> MNIST px for each image."""
     if mode == "pad":
         from handwriting.mnist import pad_to_40
@@ -374,18 +421,25 @@ def real_inputs(traces: Traces, mode: str = "pad") -> tuple[np.ndarray, list[np.
             xs.append(np.asarray(x, dtype=np.float32))
             affs.append(np.asarray(a, dtype=np.float64))
         return np.stack(xs), affs
-    raise DatasetError(f"unknown real-image mode {mode!r} (choose from pad, preprocess)")
+    raise DatasetError(f"unknown real-image mode {mode!r} (choose from {', '.join(REAL_MODES)})")
 
 
-def evaluate_real(model: "HandwritingModel", path: Path | str, *, mode: str = "pad", n_points: int = 301) -> SetResult:
-    """The paper's DTW measure on real handwriting, in MNIST pixels (see the module text)."""
+def evaluate_real(model: "HandwritingModel", path: Path | str, *, mode: str = "preprocess", n_points: int = 301,
+                  style: str | None = None) -> SetResult:
+    """The paper's DTW measure on real handwriting, in MNIST pixels (see the module text).
+
+    ``style``: the style code to ask for (None: the model's default style, nothing for a model
+    without styles). The result is named :func:`real_set_name` of ``mode``.
+    """
+    name = real_set_name(mode)
     traces = load_traces(path)
     x, affs = real_inputs(traces, mode)
-    pred = model.predict_trajectories(x)
+    style = set_style(model, real=True) if style is None else style
+    pred = _predict(model, x, style)
     mapped = np.stack([pred[i] @ affs[i][:, :2].T + affs[i][:, 2] for i in range(len(pred))])
     a = np.stack([resample_arclength(p, n_points) for p in mapped])
     b = np.stack([resample_arclength(p, n_points) for p in traces.paths])
-    return evaluate_predictions(REAL_SET, a, b, traces.labels)
+    return evaluate_predictions(name, a, b, traces.labels, style=style, mode=mode)
 
 
 # --------------------------------------------------------------------------------------------
@@ -415,13 +469,14 @@ def draw_examples(
     variants: Sequence[str] = VARIANTS,
     seed: int = DEFAULT_EVAL_SEED,
     real: Path | str | None = None,
-    real_mode: str = "pad",
+    real_mode: str = "preprocess",
+    style: str | None = None,
 ) -> Path:
     """Draw one example of each digit per test set, like the paper's Figure 3.
 
     Each panel: the input image in grey, the true path in blue and the predicted path in red
     (network pixels; real digits in MNIST pixels), the paper's DTW measure above it. Written
-    atomically as PNG.
+    atomically as PNG. ``style`` as in :func:`evaluate_model` (None: each row's own default).
     """
     import matplotlib
 
@@ -432,21 +487,24 @@ def draw_examples(
 
     path = Path(path)
     rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = []
+    syn_style = set_style(model, real=False) if style is None else style
     for v in variants:
         ds = make_dataset(v, per_digit=1, seed=seed)
         order = np.argsort(ds.labels, kind="stable")
         imgs = np.asarray(ds.images, dtype=np.float32)[order]
-        rows.append((v, imgs, np.asarray(ds.trajectories, dtype=np.float64)[order], model.predict_trajectories(imgs)))
+        rows.append((v, imgs, np.asarray(ds.trajectories, dtype=np.float64)[order], _predict(model, imgs, syn_style)))
+    real_name = None
     if real is not None:
         traces = load_traces(real)
         pick = [int(np.flatnonzero(traces.labels == d)[0]) for d in range(10) if np.any(traces.labels == d)]
         sub = Traces(traces.images[pick], traces.labels[pick], [traces.paths[i] for i in pick])
         x, affs = real_inputs(sub, real_mode)
-        pred = model.predict_trajectories(x)
+        pred = _predict(model, x, set_style(model, real=True) if style is None else style)
         mapped = [pred[i] @ affs[i][:, :2].T + affs[i][:, 2] for i in range(len(pred))]
+        real_name = real_set_name(real_mode)
         rows.append(
             (
-                REAL_SET,
+                real_name,
                 sub.images.astype(np.float32) / 255.0,
                 np.stack([resample_arclength(p) for p in sub.paths]),
                 np.stack([resample_arclength(p) for p in mapped]),
@@ -466,7 +524,7 @@ def draw_examples(
             ax.imshow(np.clip(imgs[c], 0, 1), cmap="gray", vmin=0, vmax=1, extent=(0, size, size, 0))
             ax.plot(truth[c][:, 0], truth[c][:, 1], color="tab:blue", lw=1.2)
             ax.plot(pred[c][:, 0], pred[c][:, 1], color="tab:red", lw=1.2)
-            d = float(paper_measure(resample_arclength(pred[c]), resample_arclength(truth[c]))) if name == REAL_SET else float(paper_measure(pred[c], truth[c]))
+            d = float(paper_measure(resample_arclength(pred[c]), resample_arclength(truth[c]))) if name == real_name else float(paper_measure(pred[c], truth[c]))
             ax.set_title(f"{d:.2f} px", fontsize=7, pad=2)
             if c == 0:
                 ax.set_ylabel(name, fontsize=8)
@@ -482,18 +540,20 @@ def draw_examples(
 def format_table(results: dict[str, SetResult], *, label: str = "this model") -> str:
     """A plain-text table: our mean +- std beside the paper's three models, one row per set."""
     cols = [label] + list(PAPER_TABLE1)
-    head = f"{'test set':<11}" + "".join(f"{c:>22}" for c in cols)
+    head = f"{'test set':<14}" + "".join(f"{c:>22}" for c in cols)
     lines = [head, "-" * len(head)]
     for name, r in results.items():
         cells = [f"{r.mean:.3f} +- {r.std:.3f}"]
         for row in PAPER_TABLE1.values():
             cells.append(f"{row[name][0]:.2f} +- {row[name][1]:.2f}" if name in row else "")
-        lines.append(f"{name:<11}" + "".join(f"{c:>22}" for c in cells) + f"   (n = {r.n})")
+        note = f"n = {r.n}" + (f", style {r.style}" if r.style is not None else "") + (f", {r.mode}" if r.mode is not None else "")
+        lines.append(f"{name:<14}" + "".join(f"{c:>22}" for c in cells) + f"   ({note})")
     return "\n".join(lines)
 
 
 def results_json(results: dict[str, SetResult]) -> dict:
-    """The ``handwrite evaluate --json`` object: ``{set: {"mean", "std", "n", "per_digit", "paper"}}``."""
+    """The ``handwrite evaluate --json`` object: ``{set: {"mean", "std", "n", "style", "per_digit", "paper"}}``
+    (real handwriting rows also ``"mode"``, no ``"paper"``)."""
     return {name: r.to_dict() for name, r in results.items()}
 
 
@@ -547,8 +607,12 @@ def evaluate_parser(parser_cls: type) -> Any:
     p.add_argument("--seed", type=_seed_arg, default=DEFAULT_EVAL_SEED, help=f"seed of the test sets (default {DEFAULT_EVAL_SEED})")
     p.add_argument("--sets", type=_sets_arg, default=list(VARIANTS), help="comma-separated subset of the five sets")
     p.add_argument("--real", type=Path, default=None, help="also measure on a hand-traced digit file (.npz)")
-    p.add_argument("--real-mode", choices=("pad", "preprocess"), default="pad",
-                   help="28 x 28 -> 40 x 40 by zero-padding (default) or through handwriting.preprocess")
+    p.add_argument("--real-mode", choices=("preprocess", "pad", "both"), default="preprocess",
+                   help="28 x 28 -> 40 x 40 through handwriting.preprocess (default: the product's path; row "
+                   "'handtraced'), by zero-padding (row 'handtraced-pad'), or both")
+    p.add_argument("--style", default=None,
+                   help="style code for every row (default: 'paper' on the five sets, the model's default style, "
+                   "'human' for the shipped model, on --real; a model without styles takes none)")
     p.add_argument("--figure", type=Path, default=None, help="write example predictions as a PNG (like the paper's Fig. 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--record", action="store_true",
@@ -574,19 +638,19 @@ def record_results(
     *,
     per_digit: int,
     seed: int,
-    real_mode: str = "pad",
 ) -> Path:
     """Store ``results`` under ``info["metrics"]["evaluation"]`` of the model file at ``path``
-    (None: the shipped file) and rewrite it atomically."""
+    (None: the shipped file) and rewrite it atomically. Each row keeps its mean, std, n, style,
+    per-digit means and (real handwriting) mode."""
     from handwriting.models import default_model_path, save_model
 
     target = Path(path) if path is not None else default_model_path()
     metrics = dict(model.info.get("metrics") or {})
-    ev = {name: {"mean": round(r.mean, 4), "std": round(r.std, 4), "n": r.n} for name, r in results.items()}
+    ev = {name: r.to_dict(paper=False) for name, r in results.items()}
     metrics["evaluation"] = {
         "measure": "paper's DTW: accumulated cost / (N + M), px",
         "test_sets": f"handwrite evaluate: make_dataset(variant, per_digit={per_digit}, seed={seed})",
-        "real_mode": real_mode if REAL_SET in results else None,
+        "real_modes": [r.mode for r in results.values() if r.mode is not None],
         "results": ev,
     }
     model.info = {**model.info, "metrics": metrics}
@@ -617,36 +681,43 @@ def cli_evaluate(argv: Sequence[str], parser_cls: type) -> int:
     from handwriting.progress import Progress
 
     model = load_model(args.model)
+    if args.style is not None:
+        model.style_index(args.style)  # an unknown style fails before any work
+    modes = list(REAL_MODES) if args.real_mode == "both" else [args.real_mode]
     seen = training_seeds(model)
     if args.seed in seen and "s-mnist" in args.sets:
         print(f"handwrite: warning: seed {args.seed} also generated this model's training digits; "
               "the s-mnist test set then repeats training samples", file=sys.stderr)
     t0 = time.perf_counter()
     results: dict[str, SetResult] = {}
-    with Progress(len(args.sets) + (args.real is not None), "evaluate") as bar:
+    with Progress(len(args.sets) + (len(modes) if args.real is not None else 0), "evaluate") as bar:
         for v in args.sets:
             bar.set_postfix(v)
-            results.update(evaluate_model(model, variants=[v], per_digit=args.per_digit, seed=args.seed))
+            results.update(evaluate_model(model, variants=[v], per_digit=args.per_digit, seed=args.seed, style=args.style))
             bar.update(1)
         if args.real is not None:
-            bar.set_postfix(REAL_SET)
-            results[REAL_SET] = evaluate_real(model, args.real, mode=args.real_mode)
-            bar.update(1)
+            for mode in modes:
+                bar.set_postfix(real_set_name(mode))
+                results[real_set_name(mode)] = evaluate_real(model, args.real, mode=mode, style=args.style)
+                bar.update(1)
     seconds = time.perf_counter() - t0
     if args.record:
-        record_results(model, args.model, results, per_digit=args.per_digit, seed=args.seed, real_mode=args.real_mode)
+        record_results(model, args.model, results, per_digit=args.per_digit, seed=args.seed)
     if args.figure is not None:
-        draw_examples(model, args.figure, variants=args.sets, seed=args.seed, real=args.real, real_mode=args.real_mode)
+        draw_examples(model, args.figure, variants=args.sets, seed=args.seed, real=args.real, real_mode=modes[0], style=args.style)
     if args.json:
         print(json.dumps(results_json(results), indent=2))
     else:
         src = args.model if args.model is not None else "shipped model"
-        print(f"model: {src} ({model.arch}, {model.n_parameters} parameters); test sets: {args.per_digit} per digit, seed {args.seed}")
+        styles = f", styles {', '.join(model.styles)} (default {model.default_style})" if model.styles else ""
+        print(f"model: {src} ({model.arch}, {model.n_parameters} parameters{styles}); test sets: {args.per_digit} per digit, seed {args.seed}")
         print("paper's DTW measure (accumulated cost / (N + M)), pixels")
         print(format_table(results))
-        if REAL_SET in results:
-            r = results[REAL_SET]
+        for r in results.values():
+            if r.mode is None:
+                continue
             per = ", ".join(f"{k}: {x:.2f}" for k, x in r.per_digit.items())
-            print(f"real handwriting ({args.real_mode}, MNIST px): per digit {per}")
+            style = f", style {r.style}" if r.style is not None else ""
+            print(f"real handwriting ({r.mode}{style}, MNIST px): {r.mean:.3f} +- {r.std:.3f}; per digit {per}")
         print(f"evaluated in {seconds:.1f} s" + (f"; figure {args.figure}" if args.figure is not None else ""))
     return 0
