@@ -11,7 +11,9 @@
   :func:`handwriting.datasets.make_dataset` from one seed (default :data:`DEFAULT_EVAL_SEED`,
   300 per digit = 3,000 samples, as the paper's noisy sets; the s-MNIST set is likewise a fresh
   3,000, not the 15 % split of the training file). Every prediction is the DMP's accurate
-  roll-out (301 points), compared with the generated 301-point pen path.
+  roll-out (301 points), compared with the generated 301-point pen path. The ``human`` set
+  (digits drawn the way people write them, :mod:`handwriting.human_digits`, already in the
+  network frame) can be measured the same way (``--sets ...,human``).
 * Real handwriting (:func:`evaluate_real`): the hand-traced MNIST file. ``mode="preprocess"``
   (the default: the product's own path for any image): the image through
   :func:`handwriting.images.preprocess`, the prediction mapped back to MNIST pixels with the
@@ -49,6 +51,10 @@ __all__ = [
     "paper_measure",
     "resample_arclength",
     "VARIANTS",
+    "TEST_SETS",
+    "HUMAN_SET",
+    "set_style",
+    "real_set_name",
     "PAPER_TABLE1",
     "DEFAULT_EVAL_SEED",
     "SetResult",
@@ -64,11 +70,15 @@ __all__ = [
 ]
 
 VARIANTS: tuple[str, ...] = ("s-mnist", "awgn-19.0", "awgn-9.5", "mb", "rc-awgn")
+HUMAN_SET = "human"
+"""The synthetic human-convention set (:mod:`handwriting.human_digits`), an optional test set."""
+TEST_SETS: tuple[str, ...] = VARIANTS + (HUMAN_SET,)
 DEFAULT_EVAL_SEED = 1000
 REAL_SET = "handtraced"
 """Result name of the hand-traced set in ``preprocess`` mode (``handtraced-pad`` in ``pad`` mode)."""
 REAL_MODES = ("preprocess", "pad")
 PAPER_STYLE = "paper"
+HUMAN_STYLE = "human"
 
 
 def real_set_name(mode: str) -> str:
@@ -78,16 +88,18 @@ def real_set_name(mode: str) -> str:
     return REAL_SET if mode == "preprocess" else f"{REAL_SET}-{mode}"
 
 
-def set_style(model: Any, *, real: bool) -> str | None:
-    """The style a model is asked for by default: ``"paper"`` on the synthetic sets (when it has
-    that style; else its default), its default style on real handwriting; None for a model
-    without styles."""
+def set_style(model: Any, *, real: bool, variant: str | None = None) -> str | None:
+    """The style a model is asked for by default: its default style on real handwriting; on a
+    synthetic set the set's own convention (``"paper"`` for the paper's five, ``"human"`` for
+    the human set) when the model has it, else its default; None for a model without styles."""
     styles = list(getattr(model, "styles", None) or [])
     if not styles:
         return None
-    if not real and PAPER_STYLE in styles:
-        return PAPER_STYLE
-    return getattr(model, "default_style", None) or styles[0]
+    default = getattr(model, "default_style", None) or styles[0]
+    if real:
+        return default
+    want = HUMAN_STYLE if variant == HUMAN_SET else PAPER_STYLE
+    return want if want in styles else default
 
 
 def _predict(model: Any, x: np.ndarray, style: str | None) -> np.ndarray:
@@ -327,23 +339,24 @@ def evaluate_model(
 ) -> dict[str, SetResult]:
     """Table 1 for one model: every variant generated fresh (``per_digit`` x 10, ``seed``).
 
-    ``style``: the style code to ask for (None: :func:`set_style`, ``"paper"`` for a model
-    with that style, nothing for a model without styles; a model refuses a style it lacks).
+    ``variants``: any of :data:`TEST_SETS` (the paper's five and ``"human"``). ``style``: the
+    style code to ask for on every set (None: :func:`set_style`, each set's own convention when
+    the model has it, nothing for a model without styles; a model refuses a style it lacks).
 
     Returns ``{variant: SetResult}`` in the order given.
     """
     from handwriting.datasets import make_dataset
 
-    style = set_style(model, real=False) if style is None else style
     out: dict[str, SetResult] = {}
     for v in variants:
-        if v not in VARIANTS:
-            raise DatasetError(f"unknown test set {v!r} (choose from {', '.join(VARIANTS)})")
+        if v not in TEST_SETS:
+            raise DatasetError(f"unknown test set {v!r} (choose from {', '.join(TEST_SETS)})")
         if on_set is not None:
             on_set(v)
         ds = make_dataset(v, per_digit=per_digit, seed=seed, progress=progress)
-        pred = _predict(model, np.asarray(ds.images, dtype=np.float32), style)
-        out[v] = evaluate_predictions(v, pred, np.asarray(ds.trajectories, dtype=np.float64), ds.labels, style=style)
+        st = set_style(model, real=False, variant=v) if style is None else style
+        pred = _predict(model, np.asarray(ds.images, dtype=np.float32), st)
+        out[v] = evaluate_predictions(v, pred, np.asarray(ds.trajectories, dtype=np.float64), ds.labels, style=st)
     return out
 
 
@@ -487,12 +500,12 @@ def draw_examples(
 
     path = Path(path)
     rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = []
-    syn_style = set_style(model, real=False) if style is None else style
     for v in variants:
         ds = make_dataset(v, per_digit=1, seed=seed)
         order = np.argsort(ds.labels, kind="stable")
         imgs = np.asarray(ds.images, dtype=np.float32)[order]
-        rows.append((v, imgs, np.asarray(ds.trajectories, dtype=np.float64)[order], _predict(model, imgs, syn_style)))
+        st = set_style(model, real=False, variant=v) if style is None else style
+        rows.append((v, imgs, np.asarray(ds.trajectories, dtype=np.float64)[order], _predict(model, imgs, st)))
     real_name = None
     if real is not None:
         traces = load_traces(real)
@@ -590,9 +603,9 @@ def _sets_arg(text: str) -> list[str]:
     import argparse
 
     names = [t.strip() for t in text.split(",") if t.strip()]
-    bad = [n for n in names if n not in VARIANTS]
+    bad = [n for n in names if n not in TEST_SETS]
     if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown test set {', '.join(bad) or text!r} (choose from {', '.join(VARIANTS)})")
+        raise argparse.ArgumentTypeError(f"unknown test set {', '.join(bad) or text!r} (choose from {', '.join(TEST_SETS)})")
     return names
 
 
@@ -605,14 +618,16 @@ def evaluate_parser(parser_cls: type) -> Any:
     p.add_argument("--model", type=Path, default=None, help="model file (default: the shipped model)")
     p.add_argument("--per-digit", type=_positive_int, default=300, help="test samples per digit and set (default 300)")
     p.add_argument("--seed", type=_seed_arg, default=DEFAULT_EVAL_SEED, help=f"seed of the test sets (default {DEFAULT_EVAL_SEED})")
-    p.add_argument("--sets", type=_sets_arg, default=list(VARIANTS), help="comma-separated subset of the five sets")
+    p.add_argument("--sets", type=_sets_arg, default=list(VARIANTS),
+                   help=f"comma-separated test sets (default the paper's five; also {HUMAN_SET!r}: synthetic digits "
+                   "drawn the way people write, in the model's human style)")
     p.add_argument("--real", type=Path, default=None, help="also measure on a hand-traced digit file (.npz)")
     p.add_argument("--real-mode", choices=("preprocess", "pad", "both"), default="preprocess",
                    help="28 x 28 -> 40 x 40 through handwriting.preprocess (default: the product's path; row "
                    "'handtraced'), by zero-padding (row 'handtraced-pad'), or both")
     p.add_argument("--style", default=None,
-                   help="style code for every row (default: 'paper' on the five sets, the model's default style, "
-                   "'human' for the shipped model, on --real; a model without styles takes none)")
+                   help="style code for every row (default: 'paper' on the five sets, 'human' on the human set, the "
+                   "model's default style ('human' for the shipped model) on --real; a model without styles takes none)")
     p.add_argument("--figure", type=Path, default=None, help="write example predictions as a PNG (like the paper's Fig. 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--record", action="store_true",
@@ -622,11 +637,11 @@ def evaluate_parser(parser_cls: type) -> Any:
     return p
 
 
-def training_seeds(model: "HandwritingModel") -> set[int]:
-    """Seeds of the s-MNIST data a model was trained on, from its file's description."""
+def training_seeds(model: "HandwritingModel", variant: str = "s-mnist") -> set[int]:
+    """Seeds of the ``variant`` data a model was trained on, from its file's description."""
     out: set[int] = set()
     for src in (model.info.get("data") or {}).get("sources", []):
-        if src.get("variant", src.get("generated")) == "s-mnist" and src.get("seed") is not None:
+        if src.get("variant", src.get("generated")) == variant and src.get("seed") is not None:
             out.add(int(src["seed"]))
     return out
 
@@ -684,10 +699,10 @@ def cli_evaluate(argv: Sequence[str], parser_cls: type) -> int:
     if args.style is not None:
         model.style_index(args.style)  # an unknown style fails before any work
     modes = list(REAL_MODES) if args.real_mode == "both" else [args.real_mode]
-    seen = training_seeds(model)
-    if args.seed in seen and "s-mnist" in args.sets:
-        print(f"handwrite: warning: seed {args.seed} also generated this model's training digits; "
-              "the s-mnist test set then repeats training samples", file=sys.stderr)
+    for v in ("s-mnist", HUMAN_SET):
+        if v in args.sets and args.seed in training_seeds(model, v):
+            print(f"handwrite: warning: seed {args.seed} also generated this model's training digits; "
+                  f"the {v} test set then repeats training samples", file=sys.stderr)
     t0 = time.perf_counter()
     results: dict[str, SetResult] = {}
     with Progress(len(args.sets) + (len(modes) if args.real is not None else 0), "evaluate") as bar:
