@@ -11,7 +11,7 @@ Every file is written to a temporary folder beside the output folder and moved i
 only when the whole run has succeeded, so a failed run leaves no partial files.
 
 A number is written like a single digit: the image's digits (left to right, see
-:func:`handwriting.images.preprocess_digits`) go through the network together, each predicted
+:func:`handwriting.segment.preprocess_digits`) go through the network together, each predicted
 path is mapped back into the image's pixels, and all of them are placed with one scale (the
 median digit is the digit height; smaller if the number would not fit 90 % of the writing
 area: ``scaled_down``), so relative sizes, baseline and spacing stay as written. One pen plan
@@ -358,7 +358,7 @@ class Pipeline:
         Raises NoDigitsError when nothing digit-like is found, and the errors of
         :func:`handwriting.images.read_image`.
         """
-        from handwriting.images import preprocess_digits
+        from handwriting.segment import preprocess_digits
 
         return preprocess_digits(image)
 

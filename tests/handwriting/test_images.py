@@ -19,6 +19,7 @@ from PIL import Image
 
 from handwriting import digits as D
 from handwriting import images as I
+from handwriting import segment as S
 from handwriting.errors import (
     BlankImageError,
     HandwriteError,
@@ -620,7 +621,7 @@ def test_number_is_split_into_its_digits_left_to_right():
         p = digit_path(d, 40 + i, size=300, height=200, angle_deg=4, centre=(130 + 200 * i, 150 + 10 * (-1) ** i))
         paths.append(p)
         img = np.minimum(img, draw(p, (300, 900), 14, channels=1))
-    found = I.preprocess_digits(img)
+    found = S.preprocess_digits(img)
     assert len(found) == 4
     for r, p in zip(found, paths):
         q = to_network(r.transform, p)
@@ -636,10 +637,10 @@ def test_digit_in_pieces_stays_one_digit_and_one_digit_matches_preprocess(three)
     bar_end = int(np.argmax(path[:, 1] > path[0, 1] + 25))  # the top bar, lifted off the page
     img = np.minimum(draw(path[:bar_end - 8], (400, 400), 12, channels=1), draw(path[bar_end:], (400, 400), 12, channels=1))
     assert cv2.connectedComponents((img < 128).astype(np.uint8))[0] == 3  # two pieces of ink
-    found = I.preprocess_digits(img)
+    found = S.preprocess_digits(img)
     assert len(found) == 1
     img3, _ = three
-    (only,) = I.preprocess_digits(img3)
+    (only,) = S.preprocess_digits(img3)
     x, A = I.preprocess(img3, return_transform=True)
     assert np.array_equal(only.image, x) and np.array_equal(only.transform, A)
 
@@ -649,8 +650,8 @@ def test_too_many_pieces_is_not_a_number():
     for i in range(15):
         cv2.line(img, (40 + 75 * i, 60), (60 + 75 * i, 140), 0, 8)
     with pytest.raises(NoDigitsError, match="15 separate pieces"):
-        I.preprocess_digits(img)
-    assert len(I.preprocess_digits(img, max_digits=20)) == 15
+        S.preprocess_digits(img)
+    assert len(S.preprocess_digits(img, max_digits=20)) == 15
 
 
 # ------------------------------------------------------------------------------------------
@@ -673,7 +674,9 @@ def test_predicted_path_follows_a_big_rotated_digit():
         batch.append(x)
         truths.append(path)
         transforms.append(A)
-    pred = model.predict_trajectories(np.stack(batch))  # (10, 301, 2) network pixels
+    # the paper's digits, so the paper's pen conventions (a model with style codes is told so)
+    style = "paper" if "paper" in model.styles else None
+    pred = model.predict_trajectories(np.stack(batch), style)  # (10, 301, 2) network pixels
     errs = []
     for traj, path, A in zip(pred, truths, transforms):
         on_image = I.map_points(A, traj)
@@ -681,7 +684,7 @@ def test_predicted_path_follows_a_big_rotated_digit():
     # the same digits as the synthetic renderer draws them, straight into the network frame
     native = np.stack([D.render_trajectory(to_network(A, p)) for A, p in zip(transforms, truths)])
     native_errs = [float(paper_measure(t, to_network(A, p)))
-                   for t, A, p in zip(model.predict_trajectories(native), transforms, truths)]
+                   for t, A, p in zip(model.predict_trajectories(native, style), transforms, truths)]
     assert max(errs) < 1.0 and np.mean(errs) < 0.6, errs
     assert np.mean(errs) < 1.3 * np.mean(native_errs) + 0.1, (errs, native_errs)
 

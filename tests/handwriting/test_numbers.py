@@ -18,6 +18,7 @@ from PIL import Image
 
 from examples.make_examples import number_page
 from handwriting import images as I
+from handwriting import segment as S
 from handwriting.cli import main
 from handwriting.errors import NoDigitsError
 from handwriting.pipeline import Pipeline, RunConfig, run
@@ -50,14 +51,14 @@ def true_box(path: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------
-# Finding the digits (handwriting.images.preprocess_digits)
+# Finding the digits (handwriting.segment.preprocess_digits)
 # --------------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("name", sorted(LAYOUTS))
 def test_digits_are_found_left_to_right(name):
     img, paths = page(name)
-    found = I.preprocess_digits(img)
+    found = S.preprocess_digits(img)
     assert len(found) == len(paths)
     for d, p in zip(found, paths):
         x0, y0, x1, y1 = d.ink_bbox
@@ -78,7 +79,7 @@ def test_a_touching_pair_is_cut_apart(seed):
     img, paths = number_page(digits, seed, height_px=float(rng.uniform(90, 160)), gaps=[0.3, "touch", 0.3])
     n, _ = cv2.connectedComponents((img < 128).astype(np.uint8))
     assert n - 1 == 3  # the pair is one piece of ink
-    found = I.preprocess_digits(img)
+    found = S.preprocess_digits(img)
     assert len(found) == 4
     for d, p in zip(found, paths):
         cx = 0.5 * (p[:, 0].min() + p[:, 0].max())
@@ -95,7 +96,7 @@ def test_broken_stroke_stays_one_digit_and_a_dot_is_dropped():
     assert cv2.connectedComponents((img < 128).astype(np.uint8))[0] - 1 == 3
     dot = (int(paths[1][:, 0].max() + 40), int(paths[1][:, 1].max()))
     cv2.circle(img, dot, 6, 0, -1)
-    found = I.preprocess_digits(img)
+    found = S.preprocess_digits(img)
     assert len(found) == 2
     assert found[0].ink_bbox[2] < found[1].ink_bbox[0]
     assert found[1].ink_bbox[2] < dot[0] - 6  # the dot is not part of the 5
@@ -103,7 +104,7 @@ def test_broken_stroke_stays_one_digit_and_a_dot_is_dropped():
 
 def test_a_lone_digit_is_a_list_of_one_equal_to_preprocess():
     img, _ = number_page([8], 3, height_px=300)
-    (only,) = I.preprocess_digits(img)
+    (only,) = S.preprocess_digits(img)
     x, A = I.preprocess(img, return_transform=True)
     assert np.array_equal(only.image, x) and np.array_equal(only.transform, A)
 
@@ -136,7 +137,7 @@ def _wave() -> np.ndarray:
                                       (_wave, "")])
 def test_nothing_digit_like_is_refused(make, why):
     with pytest.raises(NoDigitsError, match=f"nothing digit-like.*{why}"):
-        I.preprocess_digits(make())
+        S.preprocess_digits(make())
 
 
 @pytest.mark.parametrize("d", range(10))
@@ -146,7 +147,7 @@ def test_every_generated_digit_passes_the_checks_whatever_the_pen(d):
         h = float(rng.uniform(60, 400))
         img, _ = number_page([d], 50 * d + k, height_px=h, pen_px=float(rng.uniform(0.02, 0.18)) * h,
                              angles=[float(rng.uniform(-10, 10))])
-        assert len(I.preprocess_digits(img)) == 1
+        assert len(S.preprocess_digits(img)) == 1
 
 
 def test_nothing_digit_like_on_the_command_line(tmp_path, capsys):
