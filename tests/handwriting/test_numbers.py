@@ -21,7 +21,7 @@ from handwriting import images as I
 from handwriting import segment as S
 from handwriting.cli import main
 from handwriting.errors import NoDigitsError
-from handwriting.pipeline import Pipeline, RunConfig, run
+from handwriting.pipeline import RunConfig, run
 from robots.registry import get_robot
 
 ROBOTS = ("iiwa", "panda", "ur5e")
@@ -166,29 +166,9 @@ def test_nothing_digit_like_on_the_command_line(tmp_path, capsys):
 # --------------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def pipelines():
-    cache: dict[str, Pipeline] = {}
-
-    def get(robot: str) -> Pipeline:
-        if robot not in cache:
-            cache[robot] = Pipeline(robot)
-        return cache[robot]
-
-    return get
-
-
-def to_paper_mm(report: dict, pts: np.ndarray) -> np.ndarray:
-    boxes = np.array([d["path_box_px"] for d in report["digits"]])
-    cx = 0.5 * (boxes[:, 0].min() + boxes[:, 2].max())
-    cy = 0.5 * (boxes[:, 1].min() + boxes[:, 3].max())
-    s = report["mm_per_px"]
-    return np.column_stack([(pts[:, 0] - cx) * s, -(pts[:, 1] - cy) * s])
-
-
 @pytest.mark.parametrize("robot,name", [("iiwa", "tight-mixed"), ("panda", "touching"), ("ur5e", "wide-gaps"),
                                         ("iiwa", "slanted")])
-def test_one_plan_writes_every_digit(robot, name, pipelines, tmp_path):
+def test_one_plan_writes_every_digit(robot, name, pipelines, image_to_paper_mm, tmp_path):
     img, paths = page(name)
     f = tmp_path / "number.png"
     Image.fromarray(img).save(f)
@@ -206,12 +186,12 @@ def test_one_plan_writes_every_digit(robot, name, pipelines, tmp_path):
         assert d["pen"]["strokes_planned"] == 1 and d["pen"]["strokes_drawn"] == 1
         assert d["pen"]["down_contact_fraction"] >= 0.995 and d["pen"]["up_contact_fraction"] <= 0.001
         # the layout: one scale and placement for all digits (exactly) ...
-        planned = to_paper_mm(rep, np.array(d["path_box_px"]).reshape(2, 2))
+        planned = image_to_paper_mm(rep, np.array(d["path_box_px"]).reshape(2, 2))
         pb = np.array(d["paper_box_mm"])
         assert np.allclose([planned[:, 0].min(), planned[:, 1].min(), planned[:, 0].max(), planned[:, 1].max()],
                            pb, atol=0.3)  # (the plan resamples the strokes every 0.5 mm)
         # ... so each digit sits where it was written, as tall as written (within the network's accuracy)
-        tb = to_paper_mm(rep, true_box(p).reshape(2, 2))
+        tb = image_to_paper_mm(rep, true_box(p).reshape(2, 2))
         true_mm = np.array([tb[:, 0].min(), tb[:, 1].min(), tb[:, 0].max(), tb[:, 1].max()])
         # (where two digits touch, the cut may give a few mm of one's stroke end to the other)
         touching = name == "touching" and i in (1, 2)

@@ -24,7 +24,7 @@ import pytest
 from PIL import Image
 
 from examples.make_examples import number_page
-from handwriting.pipeline import OUTPUT_FILES, Pipeline, RunConfig, digit_windows, number_scale, run, slice_run
+from handwriting.pipeline import OUTPUT_FILES, RunConfig, digit_windows, number_scale, run, slice_run
 from planners.trajectory import read_joints_csv, read_path_csv
 from robots.registry import get_robot
 from robots.simulate import dtw_mean_distance, paper_coordinates, resample_polyline
@@ -52,29 +52,6 @@ def person_digit(digit: int) -> tuple[np.ndarray, np.ndarray]:
     return img, paths[0]
 
 
-@pytest.fixture(scope="module")
-def pipelines():
-    """One Pipeline per robot, built on first use and reused by every run of this module."""
-    cache: dict[str, Pipeline] = {}
-
-    def get(robot: str) -> Pipeline:
-        if robot not in cache:
-            cache[robot] = Pipeline(robot)
-        return cache[robot]
-
-    return get
-
-
-def image_to_paper_mm(report: dict, points_px: np.ndarray) -> np.ndarray:
-    """Map image pixels to paper mm the way the plan places the writing: one scale, image y
-    down = paper v down, the bounding box of all planned strokes at the area's centre."""
-    boxes = np.array([d["path_box_px"] for d in report["digits"]])
-    cx = 0.5 * (boxes[:, 0].min() + boxes[:, 2].max())
-    cy = 0.5 * (boxes[:, 1].min() + boxes[:, 3].max())
-    s = report["mm_per_px"]
-    return np.column_stack([(points_px[:, 0] - cx) * s, -(points_px[:, 1] - cy) * s])
-
-
 def planned_on_paper_mm(out: Path, robot: str) -> np.ndarray:
     _, pts, pen = read_path_csv(out / "path.csv")
     return paper_coordinates(pts[pen.astype(bool)], get_robot(robot).writing_area) * 1e3
@@ -82,7 +59,7 @@ def planned_on_paper_mm(out: Path, robot: str) -> np.ndarray:
 
 @pytest.mark.parametrize("digit", DIGITS)
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_tracking_of_every_digit_on_every_robot(robot, digit, pipelines, tmp_path):
+def test_tracking_of_every_digit_on_every_robot(robot, digit, pipelines, image_to_paper_mm, tmp_path):
     img, true_path = person_digit(digit)
     f = tmp_path / f"digit{digit}.png"
     Image.fromarray(img).save(f)
