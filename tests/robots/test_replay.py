@@ -21,7 +21,7 @@ from robots.replay import (
     record_html,
     runs_of_values,
 )
-from robots.simulate import SimResult, Simulator
+from robots.simulate import Simulator
 
 _RUN: dict[str, tuple] = {}
 
