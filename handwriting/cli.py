@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import traceback
 from pathlib import Path
 from typing import Sequence
+
+from handwriting import argtypes
 
 SUBCOMMANDS = ("robots", "dataset", "train", "evaluate")
 VARIANTS = ("s-mnist", "awgn-19.0", "awgn-9.5", "mb", "rc-awgn")
@@ -33,34 +34,10 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
 
 
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed >= 0, got {text!r}") from None
-    if v < 0 or v >= 2**32:
-        raise argparse.ArgumentTypeError(f"expected an integer seed in [0, 2^32), got {text!r}")
-    return v
 
 
 # --------------------------------------------------------------------------------------------
@@ -80,9 +57,9 @@ def _main_parser() -> _Parser:
     p.add_argument("--model", type=Path, default=None, help="model file (default: the shipped model)")
     p.add_argument("--no-sim", action="store_true", help="stop after planning (no simulation, no recording)")
     p.add_argument("--no-record", action="store_true", help="simulate but write no recording.html")
-    p.add_argument("--rate", type=_positive_float, default=100.0, help="joints.csv sample rate in Hz (default 100)")
-    p.add_argument("--seed", type=_seed, default=0, help="seed for every random choice of the run (default 0)")
-    p.add_argument("--height-mm", type=_positive_float, default=None,
+    p.add_argument("--rate", type=argtypes.positive_float, default=100.0, help="joints.csv sample rate in Hz (default 100)")
+    p.add_argument("--seed", type=argtypes.seed, default=0, help="seed for every random choice of the run (default 0)")
+    p.add_argument("--height-mm", type=argtypes.positive_float, default=None,
                    help="height of a digit on the paper in mm (default: the robot's setting)")
     p.add_argument("--debug", action="store_true", help="tracebacks and details on errors")
     return p
@@ -99,8 +76,8 @@ def _dataset_parser() -> _Parser:
     p = _Parser(prog="handwrite dataset", description="Generate a synthetic digit dataset (.npz).")
     p.add_argument("--variant", required=True, choices=VARIANTS + ("human",),
                    help="which set: the paper's five, or human (human-style digits, MNIST look, preprocessed)")
-    p.add_argument("--per-digit", type=_positive_int, required=True, help="samples per digit 0-9")
-    p.add_argument("--seed", type=_seed, required=True, help="random seed (same seed, same file)")
+    p.add_argument("--per-digit", type=argtypes.positive_int, required=True, help="samples per digit 0-9")
+    p.add_argument("--seed", type=argtypes.seed, required=True, help="random seed (same seed, same file)")
     p.add_argument("--out", type=Path, required=True, help="output .npz file")
     p.add_argument("--preview", type=Path, default=None, help="also write a PNG grid of images and paths")
     p.add_argument("--debug", action="store_true")

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import math
 import os
-import secrets
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +53,7 @@ from handwriting import dmp as _dmp
 from handwriting.digits import IMAGE_SIZE, N_SAMPLES, DigitStyle, child_seed, digit_samples
 from handwriting.errors import DatasetError, OutputError
 from handwriting.progress import Progress
+from robots.files import atomic_write
 
 if TYPE_CHECKING:  # imported on use: it pulls in the image reader (Pillow, SciPy)
     from handwriting.human_digits import HumanStyle
@@ -526,42 +526,16 @@ def _human_chunk(job: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _atomic_write(path: Path, write) -> None:
-    """Call ``write(fileobj)`` on a temporary file next to ``path``, then rename it into place."""
+    """Call ``write(fileobj)`` on a temporary file next to ``path``, then rename it into place;
+    file-system failures become :class:`OutputError`."""
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"output path {str(path)!r} is a folder, expected a file")
-    parent = path.parent if str(path.parent) else Path(".")
     try:
-        parent.mkdir(parents=True, exist_ok=True)
-        # Like mkstemp, but with the usual permissions (0666 less the umask), not 0600.
-        for _ in range(100):
-            tmp = str(parent / f".{path.name}.{secrets.token_hex(6)}.tmp")
-            try:
-                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-                break
-            except FileExistsError:
-                continue
-        else:  # pragma: no cover - 100 collisions of 48 random bits
-            raise FileExistsError(f"no free temporary name in {str(parent)!r}")
+        (path.parent if str(path.parent) else Path(".")).mkdir(parents=True, exist_ok=True)
+        atomic_write(path, write)
     except OSError as exc:
         raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except OSError as exc:
-        _remove_quietly(tmp)
-        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
-    except BaseException:
-        _remove_quietly(tmp)
-        raise
-
-
-def _remove_quietly(p: str) -> None:
-    try:
-        os.unlink(p)
-    except OSError:
-        pass
 
 
 def save_dataset(ds: Dataset, path: str | os.PathLike, *, compress: bool = True) -> None:

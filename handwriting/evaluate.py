@@ -32,7 +32,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +39,9 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
+from handwriting import argtypes
 from handwriting.errors import DatasetError, OutputError
+from robots.files import atomic_write
 
 if TYPE_CHECKING:  # pragma: no cover
     from handwriting.models import HandwritingModel
@@ -460,19 +461,6 @@ def evaluate_real(model: "HandwritingModel", path: Path | str, *, mode: str = "p
 # --------------------------------------------------------------------------------------------
 
 
-def _atomic_savefig(fig, path: Path) -> None:
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=folder)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=110)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def draw_examples(
@@ -544,7 +532,7 @@ def draw_examples(
     fig.suptitle("blue: true path, red: predicted (paper's DTW measure above each)", fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     try:
-        _atomic_savefig(fig, path)
+        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110))
     finally:
         plt.close(fig)
     return path
@@ -575,28 +563,8 @@ def results_json(results: dict[str, SetResult]) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
-def _seed_arg(text: str) -> int:
-    import argparse
-
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed >= 0, got {text!r}") from None
-    if v < 0 or v >= 2**32:
-        raise argparse.ArgumentTypeError(f"expected an integer seed in [0, 2^32), got {text!r}")
-    return v
 
 
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
 
 
 def _sets_arg(text: str) -> list[str]:
@@ -616,8 +584,8 @@ def evaluate_parser(parser_cls: type) -> Any:
         "from a seed (Table 1), optionally on real hand-traced digits.",
     )
     p.add_argument("--model", type=Path, default=None, help="model file (default: the shipped model)")
-    p.add_argument("--per-digit", type=_positive_int, default=300, help="test samples per digit and set (default 300)")
-    p.add_argument("--seed", type=_seed_arg, default=DEFAULT_EVAL_SEED, help=f"seed of the test sets (default {DEFAULT_EVAL_SEED})")
+    p.add_argument("--per-digit", type=argtypes.positive_int, default=300, help="test samples per digit and set (default 300)")
+    p.add_argument("--seed", type=argtypes.seed, default=DEFAULT_EVAL_SEED, help=f"seed of the test sets (default {DEFAULT_EVAL_SEED})")
     p.add_argument("--sets", type=_sets_arg, default=list(VARIANTS),
                    help=f"comma-separated test sets (default the paper's five; also {HUMAN_SET!r}: synthetic digits "
                    "drawn the way people write, in the model's human style)")
@@ -632,7 +600,7 @@ def evaluate_parser(parser_cls: type) -> Any:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--record", action="store_true",
                    help="store the results in the model file's metrics (rewritten atomically; weights unchanged)")
-    p.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default min(2, CPUs))")
+    p.add_argument("--threads", type=argtypes.positive_int, default=None, help="torch threads (default min(2, CPUs))")
     p.add_argument("--debug", action="store_true")
     return p
 

@@ -31,8 +31,6 @@ names and default, a description of the training data and the measured metrics.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -44,6 +42,7 @@ from torch import nn
 from handwriting import dmp as dmpmod
 from handwriting.dmp import DMPConfig
 from handwriting.errors import ImageError, ModelError
+from robots.files import atomic_write
 
 __all__ = [
     "IMEDNet",
@@ -628,22 +627,8 @@ def default_model_path() -> Path:
 def atomic_torch_save(obj: Any, path: Path | str) -> None:
     """``torch.save`` to a temporary file in the same folder, then rename over ``path``."""
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    folder.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            torch.save(obj, fh)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    (path.parent if str(path.parent) else Path(".")).mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda f: torch.save(obj, f))
 
 
 def save_model(model: HandwritingModel, path: Path | str) -> Path:

@@ -49,6 +49,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from handwriting import argtypes
 from handwriting import dmp as dmpmod
 from handwriting.errors import DatasetError, ModelError
 from handwriting.models import (
@@ -1001,51 +1002,14 @@ def model_from_checkpoint(path: Path | str) -> HandwritingModel:
 # --------------------------------------------------------------------------------------------
 
 
-def _pos_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if v < 0 or v >= 2**32:
-        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2^32), got {text!r}")
-    return v
 
 
-def _pos_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
 
 
-def _nonneg_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
 
 
-def _fraction(text: str) -> float:
-    v = _nonneg_float(text)
-    if v >= 1:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1), got {text!r}")
-    return v
 
 
 def _augment_list(text: str) -> list[str]:
@@ -1110,16 +1074,16 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
     p.add_argument("--no-pooling", dest="pooling", action="store_false",
                    help="the authors' unpooled CIMEDNet (12.4 M parameters, ~10x slower)")
     p.add_argument("--freeze-conv", action="store_true", help="keep the pre-trained convolutions fixed")
-    p.add_argument("--conv-lr-scale", type=_pos_float, default=1.0,
+    p.add_argument("--conv-lr-scale", type=argtypes.positive_float, default=1.0,
                    help="learning rate of the convolutions relative to --lr (end to end; default 1)")
     p.add_argument("--hidden", type=_hidden_list, default=None, help="hidden layer sizes, e.g. 600,200,20,35")
     p.add_argument("--activation", choices=("tanh", "relu", "gelu", "silu", "elu"), default="tanh")
-    p.add_argument("--dropout", type=_fraction, default=0.0)
+    p.add_argument("--dropout", type=argtypes.fraction, default=0.0)
     p.add_argument("--batchnorm", action="store_true")
     p.add_argument("--mnist", type=Path, default=None, help="MNIST IDX folder for pre-training the convolutions")
     p.add_argument("--pretrained-conv", type=Path, default=None, help="classifier file of an earlier run (runs/*/classifier.pt)")
     p.add_argument("--no-pretrain", action="store_true", help="random convolutions, no pre-training")
-    p.add_argument("--pretrain-epochs", type=_pos_int, default=10)
+    p.add_argument("--pretrain-epochs", type=argtypes.positive_int, default=10)
     p.add_argument("--pretrain-only", action="store_true",
                    help="only pre-train the digit classifier (MNIST with --mnist, else synthetic) and write it to --out")
     p.add_argument("--data", type=Path, nargs="+", default=[], help="dataset files (handwrite dataset) to train on")
@@ -1127,21 +1091,21 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
                    help="generate a training set: 'per_digit=2000,seed=0[,width=..,width_jitter=..,sigma=..,"
                    "salt_pepper=..,antialias=..]' (s-MNIST, paper style) or 'variant=human,per_digit=2000,seed=7"
                    "[,augment=0.3,workers=2]' (human style) (repeatable; default, without --data: per_digit=2000,seed=0)")
-    p.add_argument("--split-seed", type=_nonneg_int, default=0, help="seed of the 70/15/15 split")
-    p.add_argument("--epochs", type=_pos_int, default=300)
-    p.add_argument("--patience", type=_pos_int, default=60, help="early stop after this many epochs without improvement")
-    p.add_argument("--batch-size", type=_pos_int, default=128)
-    p.add_argument("--lr", type=_pos_float, default=1e-3)
-    p.add_argument("--weight-decay", type=_nonneg_float, default=1e-4)
-    p.add_argument("--warmup-epochs", type=_nonneg_float, default=3.0)
+    p.add_argument("--split-seed", type=argtypes.seed, default=0, help="seed of the 70/15/15 split")
+    p.add_argument("--epochs", type=argtypes.positive_int, default=300)
+    p.add_argument("--patience", type=argtypes.positive_int, default=60, help="early stop after this many epochs without improvement")
+    p.add_argument("--batch-size", type=argtypes.positive_int, default=128)
+    p.add_argument("--lr", type=argtypes.positive_float, default=1e-3)
+    p.add_argument("--weight-decay", type=argtypes.nonneg_float, default=1e-4)
+    p.add_argument("--warmup-epochs", type=argtypes.nonneg_float, default=3.0)
     p.add_argument("--optimizer", choices=("adamw", "adam"), default="adamw")
     p.add_argument("--schedule", choices=("cosine", "constant"), default="cosine")
     p.add_argument("--loss", choices=LOSSES, default="trajectory",
                    help="params: MSE on scaled parameters (the authors); trajectory: mean px distance of the roll-out; both")
-    p.add_argument("--traj-weight", type=_pos_float, default=1.0)
+    p.add_argument("--traj-weight", type=argtypes.positive_float, default=1.0)
     p.add_argument("--augment", type=_augment_list, default=[],
                    help=f"on-the-fly augmentations, comma-separated: {', '.join(AUGMENTATIONS)}")
-    p.add_argument("--aug-prob", type=_fraction, default=0.5, help="probability of each augmentation per sample")
+    p.add_argument("--aug-prob", type=argtypes.fraction, default=0.5, help="probability of each augmentation per sample")
     p.add_argument("--augment-styles", type=_style_list_or_all, default=None,
                    help=f"styles whose samples get --augment, comma-separated ({', '.join(STYLES)}; default all)")
     p.add_argument("--styles", type=_style_list_or_auto, default=None,
@@ -1150,9 +1114,9 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
                    "the paper's variants 'paper')")
     p.add_argument("--default-style", choices=STYLES, default=None,
                    help="the model's default style (default: human when it is a code, else the first)")
-    p.add_argument("--seed", type=_nonneg_int, default=0)
-    p.add_argument("--threads", type=_pos_int, default=None, help="torch threads (default min(2, CPUs))")
-    p.add_argument("--log-every", type=_pos_int, default=10, help="epochs between status lines")
+    p.add_argument("--seed", type=argtypes.seed, default=0)
+    p.add_argument("--threads", type=argtypes.positive_int, default=None, help="torch threads (default min(2, CPUs))")
+    p.add_argument("--log-every", type=argtypes.positive_int, default=10, help="epochs between status lines")
     p.add_argument("--debug", action="store_true")
     return p
 

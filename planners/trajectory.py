@@ -22,7 +22,6 @@ import csv
 import io
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, Sequence
@@ -31,6 +30,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from planners.errors import InvalidPathError, TrajectoryFileError
+from robots.files import atomic_write_text
 from robots.registry import RobotSpec
 
 __all__ = [
@@ -357,23 +357,6 @@ def check_limits(traj, spec: RobotSpec, *, rate_hz: float = 1000.0, threshold: f
 # --------------------------------------------------------------------------------------------
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; a written file gets the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def _format_rows(columns: list[np.ndarray]) -> str:
@@ -395,7 +378,7 @@ def write_joints_csv(traj, path: str | os.PathLike, rate_hz: float = 100.0) -> i
     names = list(traj.joint_names)
     header = ",".join(["time"] + names + [f"{j}_vel" for j in names] + [f"{j}_acc" for j in names] + ["pen_down"])
     body = _format_rows([t[:, None], q, qd, qdd, pen[:, None]])
-    _atomic_write(Path(path), header + "\n" + body)
+    atomic_write_text(Path(path), header + "\n" + body)
     return len(t)
 
 
@@ -455,7 +438,7 @@ def write_path_csv(path: str | os.PathLike, time: np.ndarray, points: np.ndarray
     points = np.asarray(points, float).reshape(len(time), 3)
     pen = np.asarray(pen_down, bool).ravel().astype(float)
     body = _format_rows([time[:, None], points, pen[:, None]])
-    _atomic_write(Path(path), "time,x,y,z,pen_down\n" + body)
+    atomic_write_text(Path(path), "time,x,y,z,pen_down\n" + body)
     return len(time)
 
 

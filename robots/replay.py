@@ -22,7 +22,6 @@ from __future__ import annotations
 import logging
 import math
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +39,7 @@ from pydrake.geometry import (
 )
 from pydrake.systems.framework import DiagramBuilder
 
+from robots.files import atomic_write_bytes
 from robots.registry import RobotSpec
 from robots.scene import build_scene
 from robots.simulate import SimResult, paper_coordinates, resample_polyline, runs
@@ -86,23 +86,6 @@ class ReplayInfo:
     write_s: float
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a finished file is an ordinary one
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def runs_of_values(values: np.ndarray) -> list[tuple[int, int]]:
@@ -265,7 +248,7 @@ def record_html(
 
     t2 = time.perf_counter()
     html = meshcat.StaticHtml().encode("utf-8")
-    _atomic_write_bytes(path, html)
+    atomic_write_bytes(path, html)
     write = time.perf_counter() - t2
     return ReplayInfo(path=path, size_bytes=len(html), frames=len(frame_times), ink_chunks=len(chunks),
                       duration_s=float(times[-1]), build_s=build, record_s=record, write_s=write)
@@ -432,5 +415,5 @@ def draw_picture(
     if not ok:
         raise ValueError("could not encode the picture as PNG")
     path = Path(path)
-    _atomic_write_bytes(path, png.tobytes())
+    atomic_write_bytes(path, png.tobytes())
     return path
