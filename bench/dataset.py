@@ -25,25 +25,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from handwriting import datasets, digits, dmp  # noqa: E402
+from handwriting.evaluate import paper_measure  # noqa: E402
 
 
-def dtw_measure(a: np.ndarray, b: np.ndarray, chunk: int = 50) -> np.ndarray:
-    """Exact DTW measure per pair: a (B, N, 2), b (B, M, 2) -> (B,) px."""
-    out = []
-    for k in range(0, len(a), chunk):
-        x, y = a[k : k + chunk], b[k : k + chunk]
-        bsz, n, m = len(x), x.shape[1], y.shape[1]
-        cost = np.linalg.norm(x[:, :, None, :] - y[:, None, :, :], axis=-1)
-        acc = np.full((bsz, n + 1, m + 1), np.inf)
-        acc[:, 0, 0] = 0.0
-        for s in range(2, n + m + 1):
-            i = np.arange(max(1, s - m), min(n, s - 1) + 1)
-            j = s - i
-            acc[:, i, j] = cost[:, i - 1, j - 1] + np.minimum(
-                np.minimum(acc[:, i - 1, j - 1], acc[:, i - 1, j]), acc[:, i, j - 1]
-            )
-        out.append(acc[:, n, m] / (n + m))
-    return np.concatenate(out)
 
 
 def stage_split(per_digit: int, seed: int, chunk: int = 1000) -> dict[str, float]:
@@ -87,7 +71,7 @@ def accuracy(n: int, seed: int) -> None:
         roll = dmp.rollout(dmp.fit(trajs, method=method))
         err = np.linalg.norm(roll - trajs, axis=-1)
         t0 = time.perf_counter()
-        d = dtw_measure(roll, trajs)
+        d = paper_measure(roll, trajs)
         dt = time.perf_counter() - t0
         per = " ".join(f"{err[labels == k].max():.2f}" for k in range(10))
         tag = " (stored)" if method == datasets.DMP_FIT_METHOD else ""

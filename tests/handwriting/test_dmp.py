@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from handwriting import dmp
+from handwriting.evaluate import paper_measure
 
 
 def _smooth_paths(rng: np.random.Generator, b: int) -> np.ndarray:
@@ -132,34 +133,16 @@ def test_bad_inputs_raise():
 # --- over generated digits (handwriting.digits) ---------------------------------------------
 
 
-def _dtw_measure(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The paper's measure, exactly: accumulated DTW cost (Euclidean point distance) / (N + M).
-
-    a (B, N, 2), b (B, M, 2) -> (B,). Anti-diagonal dynamic programme, vectorised over B.
-    """
-    if len(a) > 50:  # bound the memory of the (B, N, M) cost matrix
-        return np.concatenate([_dtw_measure(a[k : k + 50], b[k : k + 50]) for k in range(0, len(a), 50)])
-    bsz, n, _ = a.shape
-    m = b.shape[1]
-    cost = np.linalg.norm(a[:, :, None, :] - b[:, None, :, :], axis=-1)
-    acc = np.full((bsz, n + 1, m + 1), np.inf)
-    acc[:, 0, 0] = 0.0
-    for s in range(2, n + m + 1):
-        i = np.arange(max(1, s - m), min(n, s - 1) + 1)
-        j = s - i
-        best = np.minimum(np.minimum(acc[:, i - 1, j - 1], acc[:, i - 1, j]), acc[:, i, j - 1])
-        acc[:, i, j] = cost[:, i - 1, j - 1] + best
-    return acc[:, n, m] / (n + m)
 
 
 def test_dtw_measure_reference_values():
     a = np.zeros((1, 3, 2))
     b = np.zeros((1, 3, 2))
     b[0, :, 0] = 1.0  # shifted by 1 px: the path is the diagonal, cost 3, measure 3 / 6
-    assert _dtw_measure(a, b)[0] == pytest.approx(0.5)
+    assert paper_measure(a, b)[0] == pytest.approx(0.5)
     c = np.array([[[0.0, 0], [1, 0], [2, 0]]])
     d = np.array([[[0.0, 0], [0, 0], [1, 0], [2, 0]]])  # a repeated point costs nothing
-    assert _dtw_measure(c, d)[0] == pytest.approx(0.0)
+    assert paper_measure(c, d)[0] == pytest.approx(0.0)
 
 
 def test_fit_reproduces_generated_digits():
@@ -173,7 +156,7 @@ def test_fit_reproduces_generated_digits():
     _, trajs = digits.digit_samples(labels, seeds)
     roll = dmp.rollout(dmp.fit(trajs, method=datasets.DMP_FIT_METHOD))
     err = np.linalg.norm(roll - trajs, axis=-1)
-    dtw = _dtw_measure(roll, trajs)
+    dtw = paper_measure(roll, trajs)
     assert err.max() < 0.9, err.max()
     assert np.median(err) < 0.015, np.median(err)
     assert dtw.mean() < 0.02 and dtw.max() < 0.06, (dtw.mean(), dtw.max())
