@@ -287,6 +287,11 @@ class TrainConfig:
     augment_styles : list of str, optional
         Styles whose samples get the on-the-fly ``augment`` (None: all). The ``human`` set
         brings its own generation-time noise (``GenSpec.augment``).
+    init_model : str, optional
+        Start from the weights and parameter scaling of this model file (fine-tuning) instead
+        of a fresh network; its architecture and styles must match the run's. No convolution
+        pre-training then. Give it data it was not trained on, or its training samples may land
+        in this run's validation split.
     """
 
     arch: str = "cimednet"
@@ -322,6 +327,7 @@ class TrainConfig:
     styles: list[str] | None = None
     default_style: str | None = None
     augment_styles: list[str] | None = None
+    init_model: str | None = None
 
     def __post_init__(self) -> None:
         if self.arch not in ("imednet", "cimednet"):
@@ -715,11 +721,34 @@ def _val_by_style(dist: np.ndarray, styles: np.ndarray) -> tuple[float, dict[str
 
 def _check_resume_compatible(saved: TrainConfig, cfg: TrainConfig) -> None:
     keys = ("arch", "pooling", "hidden", "activation", "dropout", "batchnorm", "freeze_conv", "conv_lr_scale", "data", "gen",
-            "loss", "batch_size", "seed", "styles", "default_style", "augment_styles")
+            "loss", "batch_size", "seed", "styles", "default_style", "augment_styles", "init_model")
     a, b = saved.to_dict(), cfg.to_dict()
     diff = [k for k in keys if a[k] != b[k]]
     if diff:
         raise ModelError(f"the checkpoint was made with other settings ({', '.join(diff)}); resume with the same options or start afresh")
+
+
+def _load_init_model(cfg: TrainConfig, arch_kwargs: dict, styles: list[str]) -> HandwritingModel:
+    """The model file ``cfg.init_model``, checked against the run's architecture and styles."""
+    from handwriting.models import load_model
+
+    path = Path(str(cfg.init_model))
+    if not path.is_file():
+        raise ModelError(f"model file to start from {str(path)!r} does not exist")
+    init = load_model(path)
+    want = {k: v for k, v in arch_kwargs.items()}
+    have = dict(init.arch_kwargs)
+    if cfg.hidden is None:  # the default sizes: compare with what the network really has
+        have.pop("hidden", None)
+        want.pop("hidden", None)
+    diff = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
+    if init.arch != cfg.arch or diff:
+        raise ModelError(f"cannot start from {str(path)!r}: it is a {init.arch} with other settings "
+                         f"({', '.join(diff) or 'arch'}) than this run")
+    if list(init.styles) != list(styles):
+        raise ModelError(f"cannot start from {str(path)!r}: its styles ({', '.join(init.styles) or 'none'}) differ "
+                         f"from this run's ({', '.join(styles) or 'none'})")
+    return init
 
 
 def train(
@@ -778,15 +807,29 @@ def train(
         raise ModelError("the training data differ from the checkpoint's (files changed?)")
     dcfg = dmpmod.DEFAULT
     tr, va = data.train_idx, data.val_idx
-    scaler = ParamScaler.fit(data.dmp[tr], dcfg) if ckpt is None else ParamScaler.from_dict(ckpt["scaler"])
     styles, default_style = cfg.resolve_styles(data.sample_styles.tolist())
     arch_kwargs = cfg.arch_kwargs()
     if styles:
         arch_kwargs["n_styles"] = len(styles)
+    init = _load_init_model(cfg, arch_kwargs, styles) if cfg.init_model and ckpt is None else None
+    if ckpt is not None:
+        scaler = ParamScaler.from_dict(ckpt["scaler"])
+    elif init is not None:
+        scaler = init.scaler  # the output layer keeps the meaning it was trained with
+    else:
+        scaler = ParamScaler.fit(data.dmp[tr], dcfg)
 
     net = build_network(cfg.arch, **arch_kwargs)
     pre_info: dict | None = None
-    if isinstance(net, CIMEDNet) and ckpt is None and cfg.pretrain == "auto":
+    if init is not None:
+        net.load_state_dict(init.net.state_dict())
+        for p in net.parameters():
+            p.requires_grad_(True)
+        pre_info = {"initialised_from": Path(cfg.init_model).name, "its_pretraining": init.info.get("pretraining"),
+                    "its_data": (init.info.get("data") or {}).get("sources"),
+                    "its_training": {k: (init.info.get("training") or {}).get(k) for k in ("epochs_run", "best_epoch", "seconds")}}
+        say(f"initialised from {cfg.init_model} (fine-tuning; no convolution pre-training)")
+    elif isinstance(net, CIMEDNet) and ckpt is None and cfg.pretrain == "auto":
         pre = _pretrain_conv(cfg, data, run_dir, say)
         net.load_conv_from(pre["state_dict"])
         pre_info = {k: v for k, v in pre.items() if k != "state_dict"}
@@ -1083,6 +1126,8 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
     p.add_argument("--mnist", type=Path, default=None, help="MNIST IDX folder for pre-training the convolutions")
     p.add_argument("--pretrained-conv", type=Path, default=None, help="classifier file of an earlier run (runs/*/classifier.pt)")
     p.add_argument("--no-pretrain", action="store_true", help="random convolutions, no pre-training")
+    p.add_argument("--init", type=Path, default=None, metavar="MODEL",
+                   help="start from this model file's weights (fine-tuning; same architecture and styles)")
     p.add_argument("--pretrain-epochs", type=argtypes.positive_int, default=10)
     p.add_argument("--pretrain-only", action="store_true",
                    help="only pre-train the digit classifier (MNIST with --mnist, else synthetic) and write it to --out")
@@ -1156,6 +1201,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         styles=args.styles,
         default_style=args.default_style,
         augment_styles=args.augment_styles,
+        init_model=str(args.init) if args.init else None,
     )
 
 
@@ -1176,6 +1222,8 @@ def cli_train(argv: Sequence[str], parser_cls: type) -> int:
         raise DatasetError(f"MNIST folder {str(args.mnist)!r} does not exist")
     if args.pretrained_conv is not None and not args.pretrained_conv.is_file():
         raise ModelError(f"pre-trained classifier file {str(args.pretrained_conv)!r} does not exist")
+    if args.init is not None and not args.init.is_file():
+        raise ModelError(f"model file to start from {str(args.init)!r} does not exist")
     cfg = config_from_args(args)
     gens = cfg.gen if (cfg.gen or cfg.data) else [GenSpec()]
     cfg.resolve_styles([source_style(v) for v in variants] + [g.code for g in gens])  # fail fast too

@@ -89,6 +89,32 @@ def test_resume_errors(tmp_path):
         train(_cfg(arch="imednet", epochs=2), run_dir=tmp_path / "r", resume=True, progress=False, log=lambda s: None)
 
 
+def test_fine_tuning_starts_from_the_model_file(tmp_path, capsys):
+    from handwriting.models import save_model
+
+    base = train(_cfg(epochs=4), run_dir=tmp_path / "base", progress=False, log=lambda s: None)
+    f = save_model(base.model, tmp_path / "base.pt")
+    # zero epochs of learning (lr tiny): the first validation equals the base model's best
+    tuned = train(_cfg(epochs=1, lr=1e-12, warmup_epochs=0.0, gen=[GenSpec(per_digit=12, seed=3)], init_model=str(f)),
+                  run_dir=tmp_path / "tuned", progress=False, log=lambda s: None)
+    assert tuned.history[0]["val_px"] == pytest.approx(base.best_val_px, rel=1e-4)
+    fresh = train(_cfg(epochs=1, lr=1e-12, warmup_epochs=0.0), run_dir=tmp_path / "fresh", progress=False, log=lambda s: None)
+    assert fresh.history[0]["val_px"] > 1.3 * base.best_val_px  # an untrained network is far worse
+    assert tuned.model.scaler.to_dict() == base.model.scaler.to_dict()
+    assert tuned.model.info["pretraining"]["initialised_from"] == "base.pt"
+    # new data, further training: better than the start on the new validation split
+    more = train(_cfg(epochs=3, gen=[GenSpec(per_digit=12, seed=4)], init_model=str(f)), run_dir=tmp_path / "more",
+                 progress=False, log=lambda s: None)
+    assert more.best_val_px < more.history[0]["val_px"] * 1.01
+    with pytest.raises(ModelError, match="other settings.*hidden"):
+        train(_cfg(epochs=1, hidden=[100, 20, 35], init_model=str(f)), run_dir=tmp_path / "x", progress=False, log=lambda s: None)
+    with pytest.raises(ModelError, match="does not exist"):
+        train(_cfg(epochs=1, init_model=str(tmp_path / "nope.pt")), run_dir=tmp_path / "y", progress=False, log=lambda s: None)
+    assert main(["train", "--out", str(tmp_path / "z.pt"), "--init", str(tmp_path / "nope.pt")]) == ModelError.exit_code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"handwrite: error: model file to start from {str(tmp_path / 'nope.pt')!r} does not exist"]
+
+
 def test_frozen_convolutions_stay_fixed(tmp_path):
     from handwriting.models import CIMEDNet
 
