@@ -119,17 +119,22 @@ FRAME_HEIGHT_PX = 4.0 * 40.0 / 7.0
 
 
 def digit_path(digit: int, seed: int, *, height_px: float, angle_deg: float = 0.0,
-               centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+               centre: tuple[float, float] = (0.0, 0.0), hand: str = "paper") -> np.ndarray:
     """A generated digit's pen path (301, 2) in page pixels.
 
-    The digit (:func:`handwriting.digits.digit_trajectory`, seeded) is scaled about its frame's
-    centre so that a nominal digit is ``height_px`` tall, turned by ``angle_deg`` (positive:
-    clockwise on the page, since y points down) and moved so that the frame centre lands on
-    ``centre``.
+    The digit (seeded; ``hand="paper"``: :func:`handwriting.digits.digit_trajectory`, the
+    paper's shapes and pen order; ``"human"``: :func:`handwriting.human_digits.human_trajectory`,
+    written the way people write) is scaled about its frame's centre so that a nominal digit is
+    ``height_px`` tall, turned by ``angle_deg`` (positive: clockwise on the page, since y points
+    down) and moved so that the frame centre lands on ``centre``.
     """
     from handwriting.digits import digit_trajectory
+    from handwriting.human_digits import human_trajectory
 
-    traj = digit_trajectory(int(digit), np.random.default_rng(seed))
+    if hand not in ("paper", "human"):
+        raise ValueError(f"unknown hand {hand!r} (choose from paper, human)")
+    rng = np.random.default_rng(seed)
+    traj = digit_trajectory(int(digit), rng) if hand == "paper" else human_trajectory(int(digit), rng)[0]
     th = np.deg2rad(angle_deg)
     R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
     return (traj - 20.0) @ R.T * (height_px / FRAME_HEIGHT_PX) + np.asarray(centre, float)
@@ -168,7 +173,7 @@ def number_page(digits: list[int] | tuple[int, ...], seed: int, *, height_px: fl
                 sizes: list[float] | None = None, gaps: list[float | str] | None = None,
                 baseline: list[float] | None = None, angles: list[float] | None = None,
                 pen_px: float | None = None, margin_px: float = 60.0,
-                paper: bool = True) -> tuple[np.ndarray, list[np.ndarray]]:
+                paper: bool = True, hand: str = "paper") -> tuple[np.ndarray, list[np.ndarray]]:
     """A page (grey uint8, dark ink on light paper) with ``digits`` written left to right.
 
     Parameters
@@ -197,6 +202,8 @@ def number_page(digits: list[int] | tuple[int, ...], seed: int, *, height_px: fl
         Paper around the writing.
     paper : bool
         Slightly uneven paper with grain (else flat white).
+    hand : {"paper", "human"}
+        Whose pen conventions the digits follow (:func:`digit_path`).
 
     Returns
     -------
@@ -214,7 +221,7 @@ def number_page(digits: list[int] | tuple[int, ...], seed: int, *, height_px: fl
     if not (len(sizes) == len(baseline) == len(angles) == n and len(gaps) == max(0, n - 1)):
         raise ValueError("sizes, baseline and angles need one entry per digit, gaps one fewer")
     pen = 0.07 * height_px if pen_px is None else pen_px
-    raw = [digit_path(d, seed + i, height_px=height_px * s, angle_deg=a)
+    raw = [digit_path(d, seed + i, height_px=height_px * s, angle_deg=a, hand=hand)
            for i, (d, s, a) in enumerate(zip(digits, sizes, angles))]
     paths, x = [], 0.0
     for i, p in enumerate(raw):

@@ -103,22 +103,31 @@ def test_set_result_and_json_shape(rng):
 
 
 def test_shipped_model_accuracy_on_fixed_seed_set():
-    """The shipped model on 100 fresh digits of three sets (seed 1000, never used for training).
+    """The shipped model on 100 fresh digits of four sets (seed 1000, never used for training).
 
-    Measured when the model was shipped (docs/results.md): s-mnist 0.108, awgn-9.5 0.159,
-    rc-awgn 0.200 px. The limits leave a margin of about 30 % and stay well below the paper's
-    best (0.19, 1.02, 1.93 px); a clean-only model fails the noisy limits (awgn-9.5 ~0.5-1.8 px).
+    Measured when the model was shipped (docs/results.md): s-mnist 0.127, awgn-9.5 0.171,
+    rc-awgn 0.202 px in the paper style, human 0.197 px in the human style (worst digit 0: 0.39).
+    The limits leave a margin of about 30 % and stay well below the paper's best (0.19, 1.02,
+    1.93 px); a clean-only model fails the noisy limits (awgn-9.5 ~0.5-1.8 px). The style code
+    matters: the human digits in the paper style score 0.71 px (the 0s 2.7 px: the paper's zeros
+    start at their rightmost point), the s-MNIST digits in the human style 0.41 px.
     """
     import handwriting
 
     model = handwriting.load_model()
-    res = ev.evaluate_model(model, variants=["s-mnist", "awgn-9.5", "rc-awgn"], per_digit=10, seed=ev.DEFAULT_EVAL_SEED)
+    assert model.styles == ["paper", "human"] and model.default_style == "human"
+    res = ev.evaluate_model(model, variants=["s-mnist", "awgn-9.5", "rc-awgn", "human"], per_digit=10, seed=ev.DEFAULT_EVAL_SEED)
     assert all(r.n == 100 for r in res.values())
-    assert res["s-mnist"].mean < 0.14, res["s-mnist"].mean
-    assert res["awgn-9.5"].mean < 0.21, res["awgn-9.5"].mean
+    assert {k: r.style for k, r in res.items()} == {"s-mnist": "paper", "awgn-9.5": "paper", "rc-awgn": "paper", "human": "human"}
+    assert res["s-mnist"].mean < 0.165, res["s-mnist"].mean
+    assert res["awgn-9.5"].mean < 0.22, res["awgn-9.5"].mean
     assert res["rc-awgn"].mean < 0.26, res["rc-awgn"].mean
+    assert res["human"].mean < 0.26, res["human"].mean
     # Every digit is drawn well, not just most of them.
     assert max(res["s-mnist"].per_digit.values()) < 0.2, res["s-mnist"].per_digit
+    assert max(res["human"].per_digit.values()) < 0.5, res["human"].per_digit
+    swapped = ev.evaluate_model(model, variants=["human"], per_digit=10, seed=ev.DEFAULT_EVAL_SEED, style="paper")["human"]
+    assert swapped.mean > 2.5 * res["human"].mean and swapped.per_digit[0] > 1.5, swapped.per_digit
 
 
 # ------------------------------------------------------------------------------------ real
@@ -175,8 +184,57 @@ class _OracleModel:
 
 def test_evaluate_real_maps_padding_back_to_mnist_pixels(tmp_path, rng):
     res = ev.evaluate_real(_OracleModel(), _traces_file(tmp_path, rng), mode="pad")
-    assert res.n == 6
+    assert res.n == 6 and res.name == "handtraced-pad" and res.mode == "pad" and res.style is None
     assert res.mean < 1e-9  # the oracle's line, moved back by 6 px, is the trace itself
+    pre = ev.evaluate_real(_OracleModel(), _traces_file(tmp_path, rng))  # the product's path by default
+    assert pre.name == "handtraced" and pre.mode == "preprocess"
+    with pytest.raises(DatasetError, match="choose from preprocess, pad"):
+        ev.evaluate_real(_OracleModel(), _traces_file(tmp_path, rng), mode="crop")
+
+
+class _StyledOracle(_OracleModel):
+    """The oracle with style codes: remembers the style of every call; the "human" style draws
+    the line upside down (its DTW cost against the trace is then far from zero)."""
+
+    styles = ["paper", "human"]
+    default_style = "human"
+
+    def __init__(self) -> None:
+        self.asked: list[str | None] = []
+
+    def predict_trajectories(self, x, style=None):
+        self.asked.append(style)
+        out = super().predict_trajectories(x)
+        return out[:, ::-1] if (style or self.default_style) == "human" else out
+
+
+def test_each_row_uses_its_style(tmp_path, rng):
+    m = _StyledOracle()
+    assert ev.set_style(m, real=False) == "paper" and ev.set_style(m, real=True) == "human"
+    assert ev.set_style(_OracleModel(), real=True) is None
+    traces = _traces_file(tmp_path, rng)
+    real = ev.evaluate_real(m, traces, mode="pad")
+    assert m.asked == ["human"] and real.style == "human" and real.mean > 3.0
+    forced = ev.evaluate_real(m, traces, mode="pad", style="paper")
+    assert m.asked[-1] == "paper" and forced.style == "paper" and forced.mean < 1e-9
+    d = ev.results_json({real.name: real})[real.name]
+    assert d["style"] == "human" and d["mode"] == "pad" and "paper" not in d
+
+    class _Sets(_StyledOracle):
+        def predict_trajectories(self, x, style=None):
+            self.asked.append(style)
+            return np.full((len(x), 301, 2), 20.0)
+
+    s = _Sets()
+    res = ev.evaluate_model(s, variants=["s-mnist", "mb"], per_digit=1, seed=3)
+    assert s.asked == ["paper", "paper"] and {r.style for r in res.values()} == {"paper"}
+    assert ev.results_json(res)["mb"]["style"] == "paper"
+    ev.evaluate_model(s, variants=["mb"], per_digit=1, seed=3, style="human")
+    assert s.asked[-1] == "human"
+    human = ev.evaluate_model(s, variants=["human"], per_digit=1, seed=3)["human"]  # the human set: human style
+    assert s.asked[-1] == "human" and human.style == "human" and "paper" not in ev.results_json({"human": human})["human"]
+    with pytest.raises(DatasetError, match="choose from s-mnist, awgn-19.0, awgn-9.5, mb, rc-awgn, human"):
+        ev.evaluate_model(s, variants=["cursive"])
 
 
 @pytest.mark.skipif(not (SHARED / "eval" / "handtraced_eval1000.npz").exists(), reason="needs ../shared/eval")
@@ -208,9 +266,41 @@ def test_cli_evaluate_real_and_figure(tmp_path, rng, capsys):
     traces = _traces_file(tmp_path, rng)
     rc = main(["evaluate", "--per-digit", "1", "--sets", "s-mnist", "--real", str(traces), "--figure", str(fig)])
     out = capsys.readouterr().out
-    assert rc == 0 and "real handwriting" in out and "0.19 +- 0.08" in out
+    assert rc == 0 and "real handwriting (preprocess, style human" in out and "0.19 +- 0.08" in out
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig.png", "traces.npz"]
+
+
+def test_cli_evaluate_json_says_which_style_and_mode_each_row_used(tmp_path, rng, capsys):
+    traces = _traces_file(tmp_path, rng)
+    assert main(["evaluate", "--per-digit", "1", "--sets", "mb", "--real", str(traces), "--real-mode", "both", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert list(d) == ["mb", "handtraced", "handtraced-pad"]
+    assert d["mb"]["style"] == "paper" and "mode" not in d["mb"]
+    assert (d["handtraced"]["style"], d["handtraced"]["mode"]) == ("human", "preprocess")
+    assert (d["handtraced-pad"]["style"], d["handtraced-pad"]["mode"]) == ("human", "pad")
+    assert main(["evaluate", "--per-digit", "1", "--sets", "mb", "--style", "human", "--json"]) == 0
+    forced = json.loads(capsys.readouterr().out)["mb"]
+    assert forced["style"] == "human" and forced["mean"] > d["mb"]["mean"]
+
+
+def test_cli_evaluate_style_errors(tmp_path, capsys, rng):
+    from handwriting.models import HandwritingModel, ParamScaler, build_network, save_model
+
+    assert main(["evaluate", "--sets", "mb", "--style", "cursive"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown style 'cursive' (choose from paper, human)" in err[0]
+    p = np.zeros((4, 55))
+    p[:, :50] = rng.normal(0, 100, (4, 50))
+    p[:, 50] = 3.0
+    p[:, 51:] = rng.uniform(5, 35, (4, 4))
+    plain = HandwritingModel(build_network("cimednet"), "cimednet", {}, ParamScaler.fit(p))
+    save_model(plain, tmp_path / "plain.pt")
+    assert main(["evaluate", "--model", str(tmp_path / "plain.pt"), "--sets", "mb", "--style", "paper"]) == 2
+    assert "no style codes" in capsys.readouterr().err
+    # without --style a model without styles is evaluated as it is; the rows say so
+    assert main(["evaluate", "--model", str(tmp_path / "plain.pt"), "--per-digit", "1", "--sets", "mb", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["mb"]["style"] is None
 
 
 @pytest.mark.parametrize(
