@@ -79,7 +79,9 @@ __all__ = [
 ]
 
 AUGMENTATIONS = ("saltpepper", "awgn", "blur", "contrast", "stroke", "clutter")
-LOSSES = ("params", "trajectory", "both")
+LOSSES = ("params", "trajectory", "both", "path")
+PATH_TIME_WEIGHT = 0.25
+"""Weight of the equal-time point distance inside the ``"path"`` loss (keeps the timing regular)."""
 CHECKPOINT_NAME = "checkpoint.pt"
 CLASSIFIER_NAME = "classifier.pt"
 STYLES = (PAPER_STYLE, HUMAN_STYLE)
@@ -266,7 +268,10 @@ class TrainConfig:
     lr, weight_decay, warmup_epochs, min_lr_ratio : float
     optimizer : {"adamw", "adam"}
     schedule : {"cosine", "constant"}
-    loss : {"params", "trajectory", "both"}
+    loss : {"params", "trajectory", "both", "path"}
+        ``"path"``: the roll-out and the true path compared after resampling both by arc length
+        (their shape, whatever the timing), plus :data:`PATH_TIME_WEIGHT` times the equal-time
+        distance; validation then measures by arc length too.
     traj_weight : float
     augment : list of str
         On-the-fly augmentations (:data:`AUGMENTATIONS`).
@@ -685,6 +690,40 @@ def _traj_distance(pred_traj: torch.Tensor, true_traj: torch.Tensor) -> torch.Te
     return torch.sqrt(((pred_traj - true_traj) ** 2).sum(-1) + 1e-6).mean(-1)
 
 
+def resample_arclength_torch(traj: torch.Tensor, n: int = 301) -> torch.Tensor:
+    """Differentiable resampling of paths to ``n`` points equally spaced along their arc length.
+
+    Parameters
+    ----------
+    traj : (B, K, D) tensor, K >= 2
+    n : int >= 2
+
+    Returns
+    -------
+    (B, n, D) tensor from each path's first point to its last (the torch counterpart of
+    :func:`handwriting.evaluate.resample_arclength`; gradients flow through the positions, the
+    segment each sample falls in is chosen without gradient).
+    """
+    seg = torch.sqrt(((traj[:, 1:] - traj[:, :-1]) ** 2).sum(-1) + 1e-12)  # (B, K-1)
+    cum = torch.cat([torch.zeros_like(seg[:, :1]), torch.cumsum(seg, dim=1)], dim=1)  # (B, K)
+    s = torch.linspace(0.0, 1.0, n, dtype=traj.dtype, device=traj.device)[None, :] * cum[:, -1:]  # (B, n)
+    idx = (torch.searchsorted(cum.detach().contiguous(), s.detach().contiguous(), right=True) - 1).clamp(0, traj.shape[1] - 2)
+    c0 = torch.gather(cum, 1, idx)
+    length = torch.gather(seg, 1, idx)
+    w = ((s - c0) / length).clamp(0.0, 1.0)[..., None]
+    gi = idx[..., None].expand(-1, -1, traj.shape[2])
+    p0 = torch.gather(traj, 1, gi)
+    p1 = torch.gather(traj, 1, gi + 1)
+    return p0 + w * (p1 - p0)
+
+
+def _path_distance(pred_traj: torch.Tensor, true_traj: torch.Tensor) -> torch.Tensor:
+    """(B,) mean point distance, px, between the two paths resampled by arc length (the shape of
+    the motion, whatever its timing: what the real-handwriting measure compares)."""
+    n = true_traj.shape[1]
+    return _traj_distance(resample_arclength_torch(pred_traj, n), resample_arclength_torch(true_traj, n))
+
+
 def _loss(out: torch.Tensor, target_scaled: torch.Tensor, true_traj: torch.Tensor, scaler: ParamScaler, cfg: TrainConfig) -> torch.Tensor:
     terms = []
     if cfg.loss in ("params", "both"):
@@ -692,6 +731,9 @@ def _loss(out: torch.Tensor, target_scaled: torch.Tensor, true_traj: torch.Tenso
     if cfg.loss in ("trajectory", "both"):
         roll = dmpmod.rollout_torch(scaler.unscale_torch(out))
         terms.append(cfg.traj_weight * _traj_distance(roll, true_traj).mean())
+    if cfg.loss == "path":
+        roll = dmpmod.rollout_torch(scaler.unscale_torch(out))
+        terms.append(cfg.traj_weight * (_path_distance(roll, true_traj) + PATH_TIME_WEIGHT * _traj_distance(roll, true_traj)).mean())
     return sum(terms)  # type: ignore[return-value]
 
 
@@ -701,14 +743,16 @@ def _forward(net: nn.Module, x: torch.Tensor, codes: torch.Tensor | None) -> tor
 
 @torch.no_grad()
 def _validate(net: nn.Module, x: torch.Tensor, traj: torch.Tensor, scaler: ParamScaler, codes: torch.Tensor | None = None,
-              bs: int = 1000) -> np.ndarray:
-    """(N,) mean point distance of each validation sample's roll-out, px."""
+              bs: int = 1000, by_arclength: bool = False) -> np.ndarray:
+    """(N,) mean point distance of each validation sample's roll-out, px (with ``by_arclength``
+    between the paths resampled by arc length: the ``"path"`` loss's criterion)."""
     net.eval()
+    dist = _path_distance if by_arclength else _traj_distance
     out = []
     for i in range(0, len(x), bs):
         c = None if codes is None else codes[i : i + bs]
         roll = dmpmod.rollout_torch(scaler.unscale_torch(_forward(net, x[i : i + bs], c)))
-        out.append(_traj_distance(roll, traj[i : i + bs]).double().numpy())
+        out.append(dist(roll, traj[i : i + bs]).double().numpy())
     return np.concatenate(out) if out else np.zeros(0)
 
 
@@ -917,7 +961,7 @@ def train(
                 sched.step()
                 total += float(loss.detach()) * len(idx)
                 count += len(idx)
-            val, val_by = _val_by_style(_validate(net, x_va, t_va, scaler, c_va), va_styles)
+            val, val_by = _val_by_style(_validate(net, x_va, t_va, scaler, c_va, by_arclength=cfg.loss == "path"), va_styles)
             if not math.isfinite(val):
                 raise ModelError(f"training diverged at epoch {epoch + 1} (validation distance {val}); lower the learning rate")
             if val < best_val:
@@ -995,6 +1039,7 @@ def train(
         "pretraining": pre_info,
         "metrics": {
             "val_mean_point_distance_px": round(best_val, 5),
+            "val_distance": "paths resampled by arc length" if cfg.loss == "path" else "equal-time points",
             "val_mean_point_distance_px_by_style": {k: round(v, 5) for k, v in best_by.items()},
             "early_stopping": "unweighted mean of the styles' validation mean point distances" if len(best_by) > 1
             else "validation mean point distance",
@@ -1146,7 +1191,9 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
     p.add_argument("--optimizer", choices=("adamw", "adam"), default="adamw")
     p.add_argument("--schedule", choices=("cosine", "constant"), default="cosine")
     p.add_argument("--loss", choices=LOSSES, default="trajectory",
-                   help="params: MSE on scaled parameters (the authors); trajectory: mean px distance of the roll-out; both")
+                   help="params: MSE on scaled parameters (the authors); trajectory: mean px distance of the roll-out; "
+                   "both; path: mean px distance of the roll-out and the true path both resampled by arc length "
+                   f"(+ {PATH_TIME_WEIGHT} x trajectory; validation by arc length too)")
     p.add_argument("--traj-weight", type=argtypes.positive_float, default=1.0)
     p.add_argument("--augment", type=_augment_list, default=[],
                    help=f"on-the-fly augmentations, comma-separated: {', '.join(AUGMENTATIONS)}")

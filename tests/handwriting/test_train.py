@@ -115,6 +115,36 @@ def test_fine_tuning_starts_from_the_model_file(tmp_path, capsys):
     assert err == [f"handwrite: error: model file to start from {str(tmp_path / 'nope.pt')!r} does not exist"]
 
 
+def test_arclength_resampling_matches_numpy_and_has_gradients(rng):
+    from handwriting.evaluate import resample_arclength
+    from handwriting.train import resample_arclength_torch
+
+    paths = np.cumsum(rng.normal(size=(5, 301, 2)), axis=1)
+    paths[0, 100:110] = paths[0, 100]  # a pause: repeated points
+    paths[1, :, 0] = np.linspace(0, 1, 301) ** 3  # uneven speed along a straight line
+    paths[1, :, 1] = 0.0
+    out = resample_arclength_torch(torch.tensor(paths), 201).numpy()
+    ref = np.stack([resample_arclength(p, 201) for p in paths])
+    np.testing.assert_allclose(out, ref, atol=1e-4)
+    np.testing.assert_allclose(out[1, :, 0], np.linspace(0, 1, 201), atol=5e-4)  # even spacing, whatever the timing
+    x = torch.tensor(np.cumsum(rng.normal(size=(2, 12, 2)), axis=1), requires_grad=True)
+    assert torch.autograd.gradcheck(lambda t: resample_arclength_torch(t, 9), (x,), eps=1e-6, atol=1e-4)
+
+
+def test_path_loss_trains_and_validates_by_arc_length(tmp_path):
+    from handwriting import train as T
+
+    res = train(_cfg(loss="path", epochs=6, lr=3e-3), run_dir=tmp_path, progress=False, log=lambda s: None)
+    assert res.best_val_px < 0.85 * res.history[0]["val_px"]
+    assert res.model.info["metrics"]["val_distance"] == "paths resampled by arc length"
+    # the validation figure is the arc-length distance of the best model's roll-outs
+    data = T.load_training_data(_cfg(loss="path"))
+    va = data.val_idx
+    roll = torch.from_numpy(res.model.predict_trajectories(data.images[va])).double()
+    d = T._path_distance(roll, torch.from_numpy(data.trajectories[va]).double()).mean().item()
+    assert d == pytest.approx(res.best_val_px, rel=1e-3)
+
+
 def test_frozen_convolutions_stay_fixed(tmp_path):
     from handwriting.models import CIMEDNet
 
