@@ -105,12 +105,12 @@ def test_set_result_and_json_shape(rng):
 def test_shipped_model_accuracy_on_fixed_seed_set():
     """The shipped model on 100 fresh digits of four sets (seed 1000, never used for training).
 
-    Measured when the model was shipped (docs/results.md): s-mnist 0.127, awgn-9.5 0.171,
-    rc-awgn 0.202 px in the paper style, human 0.197 px in the human style (worst digit 0: 0.39).
+    Measured when the model was shipped (docs/results.md): s-mnist 0.116, awgn-9.5 0.162,
+    rc-awgn 0.198 px in the paper style, human 0.193 px in the human style (worst digit 8: 0.41).
     The limits leave a margin of about 30 % and stay well below the paper's best (0.19, 1.02,
     1.93 px); a clean-only model fails the noisy limits (awgn-9.5 ~0.5-1.8 px). The style code
-    matters: the human digits in the paper style score 0.71 px (the 0s 2.7 px: the paper's zeros
-    start at their rightmost point), the s-MNIST digits in the human style 0.41 px.
+    matters: the human digits in the paper style score 0.77 px (the 0s 2.9 px: the paper's zeros
+    start at their rightmost point), the s-MNIST digits in the human style 0.48 px.
     """
     import handwriting
 
@@ -119,13 +119,13 @@ def test_shipped_model_accuracy_on_fixed_seed_set():
     res = ev.evaluate_model(model, variants=["s-mnist", "awgn-9.5", "rc-awgn", "human"], per_digit=10, seed=ev.DEFAULT_EVAL_SEED)
     assert all(r.n == 100 for r in res.values())
     assert {k: r.style for k, r in res.items()} == {"s-mnist": "paper", "awgn-9.5": "paper", "rc-awgn": "paper", "human": "human"}
-    assert res["s-mnist"].mean < 0.165, res["s-mnist"].mean
-    assert res["awgn-9.5"].mean < 0.22, res["awgn-9.5"].mean
+    assert res["s-mnist"].mean < 0.15, res["s-mnist"].mean
+    assert res["awgn-9.5"].mean < 0.21, res["awgn-9.5"].mean
     assert res["rc-awgn"].mean < 0.26, res["rc-awgn"].mean
     assert res["human"].mean < 0.26, res["human"].mean
     # Every digit is drawn well, not just most of them.
     assert max(res["s-mnist"].per_digit.values()) < 0.2, res["s-mnist"].per_digit
-    assert max(res["human"].per_digit.values()) < 0.5, res["human"].per_digit
+    assert max(res["human"].per_digit.values()) < 0.55, res["human"].per_digit
     swapped = ev.evaluate_model(model, variants=["human"], per_digit=10, seed=ev.DEFAULT_EVAL_SEED, style="paper")["human"]
     assert swapped.mean > 2.5 * res["human"].mean and swapped.per_digit[0] > 1.5, swapped.per_digit
 

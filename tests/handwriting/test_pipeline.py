@@ -7,10 +7,10 @@ style) with a pen of varying width on a slightly uneven page, 300-600 px, turned
 preprocessing, the shipped network, Drake IK, TOPP-RA, the Drake contact simulation, the measures.
 
 Measured (shipped model, 30 runs, this machine): tip error while drawing at most
-0.017 / 0.058 / 0.071 mm rms and 0.022 / 0.067 / 0.087 mm max (iiwa / panda / ur5e), ink DTW
-at most 0.020 / 0.045 / 0.048 mm, contact on at least 99.89 % of pen-down time and 0 % of pen-up
-time, limit ratios at most 1.0012; the planned path within 0.57 mm (DTW) of the digit that was
-drawn for nine digits, 1.19 mm for the 2 (its base stroke). The tracking bounds below are about
+0.017 / 0.058 / 0.071 mm rms and 0.022 / 0.069 / 0.085 mm max (iiwa / panda / ur5e), ink DTW
+at most 0.028 / 0.043 / 0.048 mm, contact on 100 % of pen-down time and 0 % of pen-up time,
+limit ratios at most 1.0010; the planned path within 0.44 mm (DTW) of the digit that was
+drawn for nine digits, 1.36 mm for the 2 (its small loop at the base). The tracking bounds below are about
 twice the measured figures (issue 5's bounds are looser: 0.5 mm rms, 2 mm max, 0.5 mm DTW,
 99 % / 0.1 % contact, 1.005).
 """
@@ -42,7 +42,9 @@ BOUNDS = {
 MIN_DOWN_CONTACT = 0.995
 MAX_UP_CONTACT = 0.001
 MAX_LIMIT_RATIO = 1.005
-MAX_PATH_DTW_MM = 1.5  # planned path vs the digit in the image (the network's accuracy: 0.14-0.57 mm, the 2 1.19 mm)
+# planned path vs the digit in the image (the network's accuracy: 0.09-0.44 mm, the 2 1.36 mm)
+MAX_PATH_DTW_MM = {2: 2.0}
+MAX_PATH_DTW_MM_OTHERS = 0.9
 
 
 def person_digit(digit: int) -> tuple[np.ndarray, np.ndarray]:
@@ -89,7 +91,7 @@ def test_tracking_of_every_digit_on_every_robot(robot, digit, pipelines, image_t
     planned = planned_on_paper_mm(out, robot)
     truth = image_to_paper_mm(rep, true_path)
     dtw = dtw_mean_distance(resample_polyline(planned, 0.1), resample_polyline(truth, 0.1))
-    assert dtw <= MAX_PATH_DTW_MM, dtw
+    assert dtw <= MAX_PATH_DTW_MM.get(digit, MAX_PATH_DTW_MM_OTHERS), dtw
     # and the ink box in the image is the drawn digit's
     x0, y0, x1, y1 = d["box_px"]
     assert x0 <= true_path[:, 0].min() <= true_path[:, 0].max() <= x1
