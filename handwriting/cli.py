@@ -61,6 +61,8 @@ def _main_parser() -> _Parser:
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed for every random choice of the run (default 0)")
     p.add_argument("--height-mm", type=argtypes.positive_float, default=None,
                    help="height of a digit on the paper in mm (default: the robot's setting)")
+    p.add_argument("--style", default=None, metavar="STYLE",
+                   help="pen convention of the model: human (how people write; the default) or paper (the paper's digits)")
     p.add_argument("--debug", action="store_true", help="tracebacks and details on errors")
     return p
 
@@ -146,6 +148,7 @@ def _cmd_main(argv: Sequence[str]) -> int:
         rate_hz=args.rate,
         seed=args.seed,
         height_mm=args.height_mm,
+        style=args.style,
         verbose=True,
     )
     result = run(cfg)

@@ -79,6 +79,9 @@ class RunConfig:
         Seeds NumPy and torch for the run (the stages are deterministic anyway).
     height_mm : float or None
         Height of one digit on the paper (default: the robot's setting).
+    style : str or None
+        The pen convention a style-coded model writes in (``"human"``, ``"paper"``; None: the
+        model's default, ``"human"`` for the shipped model).
     verbose : bool
         Print the stages to stderr as they run.
     """
@@ -92,6 +95,7 @@ class RunConfig:
     rate_hz: float = 100.0
     seed: int = 0
     height_mm: float | None = None
+    style: str | None = None
     verbose: bool = False
 
     def out_dir(self) -> Path:
@@ -362,11 +366,12 @@ class Pipeline:
 
         return preprocess_digits(image)
 
-    def predict(self, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """DMP parameters (N, 55) and their roll-outs (N, 301, 2) in network pixels."""
+    def predict(self, inputs: np.ndarray, style: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """DMP parameters (N, 55) and their roll-outs (N, 301, 2) in network pixels, written in
+        ``style`` (None: the model's default; an unknown style raises ModelError)."""
         from handwriting.dmp import rollout
 
-        params = self.model.predict_dmp(inputs)
+        params = self.model.predict_dmp(inputs, style)
         return params, rollout(params, self.model.dmp_config).astype(np.float64)
 
     def labels(self, inputs: np.ndarray) -> list[int] | None:
@@ -486,7 +491,7 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
     inputs = np.stack([d.image for d in digits]).astype(np.float32)
     n = len(digits)
     params, trajs_net = st.run("predict", f"predicting the pen motion of {n} digit{'s' if n != 1 else ''}",
-                               pipeline.predict, inputs)
+                               pipeline.predict, inputs, cfg.style)
     labels = pipeline.labels(inputs)
     from handwriting.images import map_points
 
@@ -574,6 +579,7 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
             "robot": spec.name,
             "image": str(image_path),
             "model": str(cfg.model) if cfg.model else "shipped",
+            "style": cfg.style or pipeline.model.default_style,
             "seed": cfg.seed,
             "timing_s": timing,
             "trajectory": plan.trajectory_report(cfg.rate_hz),

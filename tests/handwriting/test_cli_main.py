@@ -143,6 +143,12 @@ def test_bad_input_is_one_error_line_and_no_files(kind, tmp_path, huge, capsys):
     assert took < 5.0, took
 
 
+def test_unknown_style_is_one_error_line_and_no_files(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main([str(EXAMPLE), "--style", "cursive", "--no-sim", "--out", str(out)])
+    assert_clean_failure(code, capsys.readouterr().err, 2, "unknown style 'cursive' (choose from paper, human)", out)
+
+
 def test_output_path_that_is_a_file(tmp_path, capsys):
     target = tmp_path / "report.txt"
     target.write_text("keep me")

@@ -215,3 +215,24 @@ def test_slice_run_keeps_the_samples_and_ink_of_its_window(pipelines):
     assert first.strokes_planned == 1 and second.strokes_planned == 1
     assert len(first.ink) + len(second.ink) == len(res.ink) == 2
     assert np.array_equal(second.times, res.times[a1:b1])
+
+
+def test_the_style_decides_the_pen_order(pipelines, tmp_path):
+    """The shipped model writes a 0 the way people do by default (from the top, counter-clockwise);
+    in the paper's style it starts at the 0's rightmost point, as the paper's digits do."""
+    img, true_path = person_digit(0)
+    f = tmp_path / "zero.png"
+    Image.fromarray(img).save(f)
+    starts = {}
+    for style in (None, "human", "paper"):
+        out = tmp_path / f"out-{style}"
+        rep = run(RunConfig(f, robot="iiwa", out=out, simulate=False, record=False, style=style),
+                  pipeline=pipelines("iiwa")).report
+        assert rep["style"] == (style or "human")
+        _, pts, pen = read_path_csv(out / "path.csv")
+        down = paper_coordinates(pts[pen.astype(bool)], get_robot("iiwa").writing_area) * 1e3
+        lo, hi = down.min(axis=0), down.max(axis=0)
+        starts[style] = (down[0] - lo) / (hi - lo)  # the start point within the digit's box, 0..1
+    np.testing.assert_allclose(starts[None], starts["human"])
+    assert starts["human"][1] > 0.85  # at the top (paper v points up)
+    assert starts["paper"][0] > 0.85 and 0.2 < starts["paper"][1] < 0.8  # at the right side, halfway up
