@@ -28,8 +28,6 @@ from handwriting import datasets, digits, dmp  # noqa: E402
 from handwriting.evaluate import paper_measure  # noqa: E402
 
 
-
-
 def stage_split(per_digit: int, seed: int, chunk: int = 1000) -> dict[str, float]:
     """The work of ``make_dataset("s-mnist")`` (chunks of 1,000), timed stage by stage."""
     labels = np.tile(np.arange(10), per_digit)

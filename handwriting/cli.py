@@ -34,12 +34,6 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-
-
-
-
-
-
 # --------------------------------------------------------------------------------------------
 # Parsers
 # --------------------------------------------------------------------------------------------
@@ -162,7 +156,7 @@ def _check_output_file(path: Path) -> None:
 
     if path.is_dir():
         raise OutputError(f"output path {str(path)!r} is a folder, expected a file")
-    parent = path.parent if str(path.parent) else Path(".")
+    parent = path.parent
     if parent.exists() and not parent.is_dir():
         raise OutputError(f"cannot write {str(path)!r}: {str(parent)!r} is not a folder")
     if parent.exists() and not os.access(parent, os.W_OK):

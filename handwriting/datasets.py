@@ -532,7 +532,7 @@ def _atomic_write(path: Path, write) -> None:
     if path.is_dir():
         raise OutputError(f"output path {str(path)!r} is a folder, expected a file")
     try:
-        (path.parent if str(path.parent) else Path(".")).mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(path, write)
     except OSError as exc:
         raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None

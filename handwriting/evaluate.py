@@ -78,8 +78,6 @@ DEFAULT_EVAL_SEED = 1000
 REAL_SET = "handtraced"
 """Result name of the hand-traced set in ``preprocess`` mode (``handtraced-pad`` in ``pad`` mode)."""
 REAL_MODES = ("preprocess", "pad")
-PAPER_STYLE = "paper"
-HUMAN_STYLE = "human"
 
 
 def real_set_name(mode: str) -> str:
@@ -96,6 +94,8 @@ def set_style(model: Any, *, real: bool, variant: str | None = None) -> str | No
     styles = list(getattr(model, "styles", None) or [])
     if not styles:
         return None
+    from handwriting.models import HUMAN_STYLE, PAPER_STYLE
+
     default = getattr(model, "default_style", None) or styles[0]
     if real:
         return default
@@ -447,20 +447,26 @@ def evaluate_real(model: "HandwritingModel", path: Path | str, *, mode: str = "p
     """
     name = real_set_name(mode)
     traces = load_traces(path)
-    x, affs = real_inputs(traces, mode)
     style = set_style(model, real=True) if style is None else style
-    pred = _predict(model, x, style)
-    mapped = np.stack([pred[i] @ affs[i][:, :2].T + affs[i][:, 2] for i in range(len(pred))])
-    a = np.stack([resample_arclength(p, n_points) for p in mapped])
-    b = np.stack([resample_arclength(p, n_points) for p in traces.paths])
+    a, b = _real_paths(model, traces, mode, style, n_points)
     return evaluate_predictions(name, a, b, traces.labels, style=style, mode=mode)
+
+
+def _real_paths(model: Any, traces: Traces, mode: str, style: str | None, n_points: int = 301) -> tuple[np.ndarray, np.ndarray]:
+    """Predicted and traced paths of ``traces`` in MNIST pixels, both resampled to ``n_points``
+    by arc length: (N, n_points, 2) each."""
+    from handwriting.images import map_points
+
+    x, affs = real_inputs(traces, mode)
+    pred = _predict(model, x, style)
+    a = np.stack([resample_arclength(map_points(A, p), n_points) for A, p in zip(affs, pred)])
+    b = np.stack([resample_arclength(p, n_points) for p in traces.paths])
+    return a, b
 
 
 # --------------------------------------------------------------------------------------------
 # Figure and text
 # --------------------------------------------------------------------------------------------
-
-
 
 
 def draw_examples(
@@ -494,23 +500,12 @@ def draw_examples(
         imgs = np.asarray(ds.images, dtype=np.float32)[order]
         st = set_style(model, real=False, variant=v) if style is None else style
         rows.append((v, imgs, np.asarray(ds.trajectories, dtype=np.float64)[order], _predict(model, imgs, st)))
-    real_name = None
     if real is not None:
         traces = load_traces(real)
         pick = [int(np.flatnonzero(traces.labels == d)[0]) for d in range(10) if np.any(traces.labels == d)]
         sub = Traces(traces.images[pick], traces.labels[pick], [traces.paths[i] for i in pick])
-        x, affs = real_inputs(sub, real_mode)
-        pred = _predict(model, x, set_style(model, real=True) if style is None else style)
-        mapped = [pred[i] @ affs[i][:, :2].T + affs[i][:, 2] for i in range(len(pred))]
-        real_name = real_set_name(real_mode)
-        rows.append(
-            (
-                real_name,
-                sub.images.astype(np.float32) / 255.0,
-                np.stack([resample_arclength(p) for p in sub.paths]),
-                np.stack([resample_arclength(p) for p in mapped]),
-            )
-        )
+        pred, truth = _real_paths(model, sub, real_mode, set_style(model, real=True) if style is None else style)
+        rows.append((real_set_name(real_mode), sub.images.astype(np.float32) / 255.0, truth, pred))
     ncol = max(len(r[1]) for r in rows)
     fig, axes = plt.subplots(len(rows), ncol, figsize=(1.25 * ncol, 1.35 * len(rows)), squeeze=False)
     for r, (name, imgs, truth, pred) in enumerate(rows):
@@ -525,7 +520,7 @@ def draw_examples(
             ax.imshow(np.clip(imgs[c], 0, 1), cmap="gray", vmin=0, vmax=1, extent=(0, size, size, 0))
             ax.plot(truth[c][:, 0], truth[c][:, 1], color="tab:blue", lw=1.2)
             ax.plot(pred[c][:, 0], pred[c][:, 1], color="tab:red", lw=1.2)
-            d = float(paper_measure(resample_arclength(pred[c]), resample_arclength(truth[c]))) if name == real_name else float(paper_measure(pred[c], truth[c]))
+            d = float(paper_measure(pred[c], truth[c]))  # (the real row's paths are resampled already)
             ax.set_title(f"{d:.2f} px", fontsize=7, pad=2)
             if c == 0:
                 ax.set_ylabel(name, fontsize=8)
@@ -561,10 +556,6 @@ def results_json(results: dict[str, SetResult]) -> dict:
 # --------------------------------------------------------------------------------------------
 # Command line
 # --------------------------------------------------------------------------------------------
-
-
-
-
 
 
 def _sets_arg(text: str) -> list[str]:
@@ -643,7 +634,7 @@ def record_results(
 def _check_png_target(path: Path) -> None:
     if path.is_dir():
         raise OutputError(f"figure path {str(path)!r} is a folder, expected a file")
-    parent = path.parent if str(path.parent) else Path(".")
+    parent = path.parent
     if not parent.is_dir():
         raise OutputError(f"cannot write {str(path)!r}: folder {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK):

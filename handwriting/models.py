@@ -627,7 +627,7 @@ def default_model_path() -> Path:
 def atomic_torch_save(obj: Any, path: Path | str) -> None:
     """``torch.save`` to a temporary file in the same folder, then rename over ``path``."""
     path = Path(path)
-    (path.parent if str(path.parent) else Path(".")).mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda f: torch.save(obj, f))
 
 

@@ -566,7 +566,6 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
         t_rec = time.perf_counter() - t_rec0
         # without the simulation nothing is recorded: drawing.png (the plan) counts as writing
         st.times["record" if sim_result is not None else "write"] += t_rec
-        st.times.setdefault("record", 0.0)
         st.end(f"{t_rec:.2f} s")
 
         t_m = time.perf_counter()

@@ -51,6 +51,7 @@ from torch import nn
 
 from handwriting import argtypes
 from handwriting import dmp as dmpmod
+from handwriting.datasets import HUMAN_VARIANT
 from handwriting.errors import DatasetError, ModelError
 from handwriting.models import (
     HUMAN_STYLE,
@@ -86,7 +87,6 @@ CHECKPOINT_NAME = "checkpoint.pt"
 CLASSIFIER_NAME = "classifier.pt"
 STYLES = (PAPER_STYLE, HUMAN_STYLE)
 """The style codes a training source can carry, in the order a model lists them."""
-HUMAN_VARIANT = "human"
 
 
 def source_style(variant: str) -> str:
@@ -717,14 +717,18 @@ def resample_arclength_torch(traj: torch.Tensor, n: int = 301) -> torch.Tensor:
     return p0 + w * (p1 - p0)
 
 
-def _path_distance(pred_traj: torch.Tensor, true_traj: torch.Tensor) -> torch.Tensor:
+def _path_distance(pred_traj: torch.Tensor, true_traj: torch.Tensor, true_path: torch.Tensor | None = None) -> torch.Tensor:
     """(B,) mean point distance, px, between the two paths resampled by arc length (the shape of
-    the motion, whatever its timing: what the real-handwriting measure compares)."""
+    the motion, whatever its timing: what the real-handwriting measure compares). ``true_path``:
+    ``true_traj`` already resampled (training resamples its targets once, not every batch)."""
     n = true_traj.shape[1]
-    return _traj_distance(resample_arclength_torch(pred_traj, n), resample_arclength_torch(true_traj, n))
+    if true_path is None:
+        true_path = resample_arclength_torch(true_traj, n)
+    return _traj_distance(resample_arclength_torch(pred_traj, n), true_path)
 
 
-def _loss(out: torch.Tensor, target_scaled: torch.Tensor, true_traj: torch.Tensor, scaler: ParamScaler, cfg: TrainConfig) -> torch.Tensor:
+def _loss(out: torch.Tensor, target_scaled: torch.Tensor, true_traj: torch.Tensor, scaler: ParamScaler, cfg: TrainConfig,
+          true_path: torch.Tensor | None = None) -> torch.Tensor:
     terms = []
     if cfg.loss in ("params", "both"):
         terms.append(((out - target_scaled) ** 2).mean())
@@ -733,7 +737,8 @@ def _loss(out: torch.Tensor, target_scaled: torch.Tensor, true_traj: torch.Tenso
         terms.append(cfg.traj_weight * _traj_distance(roll, true_traj).mean())
     if cfg.loss == "path":
         roll = dmpmod.rollout_torch(scaler.unscale_torch(out))
-        terms.append(cfg.traj_weight * (_path_distance(roll, true_traj) + PATH_TIME_WEIGHT * _traj_distance(roll, true_traj)).mean())
+        path = _path_distance(roll, true_traj, true_path)
+        terms.append(cfg.traj_weight * (path + PATH_TIME_WEIGHT * _traj_distance(roll, true_traj)).mean())
     return sum(terms)  # type: ignore[return-value]
 
 
@@ -743,16 +748,18 @@ def _forward(net: nn.Module, x: torch.Tensor, codes: torch.Tensor | None) -> tor
 
 @torch.no_grad()
 def _validate(net: nn.Module, x: torch.Tensor, traj: torch.Tensor, scaler: ParamScaler, codes: torch.Tensor | None = None,
-              bs: int = 1000, by_arclength: bool = False) -> np.ndarray:
-    """(N,) mean point distance of each validation sample's roll-out, px (with ``by_arclength``
-    between the paths resampled by arc length: the ``"path"`` loss's criterion)."""
+              bs: int = 1000, paths: torch.Tensor | None = None) -> np.ndarray:
+    """(N,) mean point distance of each validation sample's roll-out, px; with ``paths`` (``traj``
+    resampled by arc length) between the paths resampled by arc length: the ``"path"`` loss's
+    criterion."""
     net.eval()
-    dist = _path_distance if by_arclength else _traj_distance
     out = []
     for i in range(0, len(x), bs):
         c = None if codes is None else codes[i : i + bs]
         roll = dmpmod.rollout_torch(scaler.unscale_torch(_forward(net, x[i : i + bs], c)))
-        out.append(dist(roll, traj[i : i + bs]).double().numpy())
+        t = traj[i : i + bs]
+        d = _traj_distance(roll, t) if paths is None else _path_distance(roll, t, paths[i : i + bs])
+        out.append(d.double().numpy())
     return np.concatenate(out) if out else np.zeros(0)
 
 
@@ -776,12 +783,11 @@ def _load_init_model(cfg: TrainConfig, arch_kwargs: dict, styles: list[str]) -> 
     """The model file ``cfg.init_model``, checked against the run's architecture and styles."""
     from handwriting.models import load_model
 
-    path = Path(str(cfg.init_model))
+    path = Path(cfg.init_model)
     if not path.is_file():
         raise ModelError(f"model file to start from {str(path)!r} does not exist")
     init = load_model(path)
-    want = {k: v for k, v in arch_kwargs.items()}
-    have = dict(init.arch_kwargs)
+    want, have = dict(arch_kwargs), dict(init.arch_kwargs)
     if cfg.hidden is None:  # the default sizes: compare with what the network really has
         have.pop("hidden", None)
         want.pop("hidden", None)
@@ -899,6 +905,9 @@ def train(
     c_tr = None if codes_all is None else codes_all[torch.from_numpy(tr)]
     c_va = None if codes_all is None else codes_all[torch.from_numpy(va)]
     va_styles = data.sample_styles[va]
+    # The "path" loss compares with the targets resampled by arc length: once, here.
+    p_tr = resample_arclength_torch(t_tr) if cfg.loss == "path" else None
+    p_va = resample_arclength_torch(t_va) if cfg.loss == "path" else None
     # Which training samples the on-the-fly augmentation may touch (None: all).
     aug_mask = None
     if cfg.augment and cfg.augment_styles is not None:
@@ -954,14 +963,15 @@ def train(
                 if cfg.augment:
                     aug = augment_batch(xb, cfg.augment, gen, cfg.aug_prob)
                     xb = aug if aug_mask is None else torch.where(aug_mask[idx][:, None, None], aug, xb)
-                loss = _loss(_forward(net, xb, None if c_tr is None else c_tr[idx]), s_tr[idx], t_tr[idx], scaler, cfg)
+                loss = _loss(_forward(net, xb, None if c_tr is None else c_tr[idx]), s_tr[idx], t_tr[idx], scaler, cfg,
+                             None if p_tr is None else p_tr[idx])
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
                 sched.step()
                 total += float(loss.detach()) * len(idx)
                 count += len(idx)
-            val, val_by = _val_by_style(_validate(net, x_va, t_va, scaler, c_va, by_arclength=cfg.loss == "path"), va_styles)
+            val, val_by = _val_by_style(_validate(net, x_va, t_va, scaler, c_va, paths=p_va), va_styles)
             if not math.isfinite(val):
                 raise ModelError(f"training diverged at epoch {epoch + 1} (validation distance {val}); lower the learning rate")
             if val < best_val:
@@ -1088,16 +1098,6 @@ def model_from_checkpoint(path: Path | str) -> HandwritingModel:
 # --------------------------------------------------------------------------------------------
 # Command line
 # --------------------------------------------------------------------------------------------
-
-
-
-
-
-
-
-
-
-
 
 
 def _augment_list(text: str) -> list[str]:
@@ -1261,7 +1261,7 @@ def cli_train(argv: Sequence[str], parser_cls: type) -> int:
     out: Path = args.out
     if out.is_dir():
         raise OutputError(f"model path {str(out)!r} is a folder, expected a file")
-    parent = out.parent if str(out.parent) else Path(".")
+    parent = out.parent
     if parent.exists() and not os.access(parent, os.W_OK):
         raise OutputError(f"cannot write {str(out)!r}: folder {str(parent)!r} is not writable")
     variants = [str(load_dataset(d).variant) for d in args.data]  # fail fast, before any pre-training

@@ -357,8 +357,6 @@ def check_limits(traj, spec: RobotSpec, *, rate_hz: float = 1000.0, threshold: f
 # --------------------------------------------------------------------------------------------
 
 
-
-
 def _format_rows(columns: list[np.ndarray]) -> str:
     data = np.column_stack(columns)
     buf = io.StringIO()

@@ -29,7 +29,7 @@ def atomic_write(path: Path | str, write: Callable[[IO[Any]], Any], *, text: boo
     neither the temporary file nor a partial ``path`` behind.
     """
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
+    folder = path.parent
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
         with os.fdopen(fd, "w" if text else "wb", **({"newline": ""} if text else {})) as f:

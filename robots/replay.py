@@ -86,8 +86,6 @@ class ReplayInfo:
     write_s: float
 
 
-
-
 def runs_of_values(values: np.ndarray) -> list[tuple[int, int]]:
     """Index ranges ``[start, end)`` of the runs of equal consecutive values in a (S,) array."""
     v = np.asarray(values)

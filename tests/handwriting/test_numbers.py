@@ -37,7 +37,9 @@ LAYOUTS = {
     "wide-gaps": dict(digits=[3, 8, 5], gaps=[0.6, 0.5]),
     "tight-mixed": dict(digits=[1, 9, 0, 7], gaps=[0.12, 0.15, 0.1], sizes=[0.85, 1.1, 1.0, 0.9],
                         baseline=[0.0, -0.05, 0.03, 0.06]),
-    "touching": dict(digits=[2, 4, 8, 2], gaps=[0.3, "touch", 0.3], hand="paper"),  # (with people's pen paths this seed's 4 and 8 touch where the cut fails: a known limit)
+    # (in the paper's hand: with people's pen paths this seed's 4 and 8 touch where the cut fails,
+    # a known limit of splitting touching digits)
+    "touching": dict(digits=[2, 4, 8, 2], gaps=[0.3, "touch", 0.3], hand="paper"),
     "slanted": dict(digits=[6, 5, 2], gaps=[0.25, 0.3], angles=[-8.0, 6.0, 10.0]),
 }
 

@@ -43,8 +43,7 @@ MIN_DOWN_CONTACT = 0.995
 MAX_UP_CONTACT = 0.001
 MAX_LIMIT_RATIO = 1.005
 # planned path vs the digit in the image (the network's accuracy: 0.09-0.44 mm, the 2 1.36 mm)
-MAX_PATH_DTW_MM = {2: 2.0}
-MAX_PATH_DTW_MM_OTHERS = 0.9
+MAX_PATH_DTW_MM = {d: 2.0 if d == 2 else 0.9 for d in DIGITS}
 
 
 def person_digit(digit: int) -> tuple[np.ndarray, np.ndarray]:
@@ -91,7 +90,7 @@ def test_tracking_of_every_digit_on_every_robot(robot, digit, pipelines, image_t
     planned = planned_on_paper_mm(out, robot)
     truth = image_to_paper_mm(rep, true_path)
     dtw = dtw_mean_distance(resample_polyline(planned, 0.1), resample_polyline(truth, 0.1))
-    assert dtw <= MAX_PATH_DTW_MM.get(digit, MAX_PATH_DTW_MM_OTHERS), dtw
+    assert dtw <= MAX_PATH_DTW_MM[digit], dtw
     # and the ink box in the image is the drawn digit's
     x0, y0, x1, y1 = d["box_px"]
     assert x0 <= true_path[:, 0].min() <= true_path[:, 0].max() <= x1
@@ -220,7 +219,7 @@ def test_slice_run_keeps_the_samples_and_ink_of_its_window(pipelines):
 def test_the_style_decides_the_pen_order(pipelines, tmp_path):
     """The shipped model writes a 0 the way people do by default (from the top, counter-clockwise);
     in the paper's style it starts at the 0's rightmost point, as the paper's digits do."""
-    img, true_path = person_digit(0)
+    img, _ = person_digit(0)
     f = tmp_path / "zero.png"
     Image.fromarray(img).save(f)
     starts = {}

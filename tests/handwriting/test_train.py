@@ -105,7 +105,7 @@ def test_fine_tuning_starts_from_the_model_file(tmp_path, capsys):
     # new data, further training: better than the start on the new validation split
     more = train(_cfg(epochs=3, gen=[GenSpec(per_digit=12, seed=4)], init_model=str(f)), run_dir=tmp_path / "more",
                  progress=False, log=lambda s: None)
-    assert more.best_val_px < more.history[0]["val_px"] * 1.01
+    assert more.history[-1]["val_px"] < 0.95 * more.history[0]["val_px"]  # measured 4.66 -> 4.12 px
     with pytest.raises(ModelError, match="other settings.*hidden"):
         train(_cfg(epochs=1, hidden=[100, 20, 35], init_model=str(f)), run_dir=tmp_path / "x", progress=False, log=lambda s: None)
     with pytest.raises(ModelError, match="does not exist"):
