@@ -24,7 +24,15 @@ One function does the work, :func:`train`, driven by a :class:`TrainConfig`:
    augmentation (:func:`augment_batch`), validation after every epoch (mean point distance of
    the roll-out, px), best-validation weights kept, early stop after ``patience`` epochs
    without improvement.
-5. A checkpoint after every epoch (``run_dir/checkpoint.pt``: weights, optimiser, schedule,
+5. Optionally (``ink_mnist``), real images without pen paths: MNIST training images (the
+   evaluation indices left out) passed through :func:`handwriting.images.preprocess`, each step
+   a batch of them beside the synthetic batch, in the ``human`` style, with the *ink loss*:
+   the symmetric chamfer distance between the predicted path (resampled by arc length) and
+   the points of the image's medial axis (:func:`handwriting.images.medial_axis_points`). It
+   teaches the shapes of real digits; where a stroke starts and which way it runs still come
+   from the synthetic paths. Validation adds the same distance on held-out MNIST *test*
+   images as one more term of the early-stopping mean.
+6. A checkpoint after every epoch (``run_dir/checkpoint.pt``: weights, optimiser, schedule,
    RNG state, history, config), so ``resume=True`` continues a run exactly where it stopped.
 
 Determinism: the epoch's shuffling and augmentation draw from generators seeded by
@@ -74,6 +82,8 @@ __all__ = [
     "AUGMENTATIONS",
     "augment_batch",
     "load_training_data",
+    "InkData",
+    "load_ink_data",
     "train",
     "model_from_checkpoint",
     "cli_train",
@@ -297,6 +307,12 @@ class TrainConfig:
         of a fresh network; its architecture and styles must match the run's. No convolution
         pre-training then. Give it data it was not trained on, or its training samples may land
         in this run's validation split.
+    ink_mnist : str, optional
+        MNIST IDX folder: train also on real images without pen paths, with the ink loss (module
+        docstring, step 5). ``ink_count`` training images (drawn with ``seed`` from the MNIST
+        training images left after excluding the evaluation indices), ``ink_val_count`` held-out
+        MNIST test images for validation, ``ink_batch`` of them per step, the loss weighted by
+        ``ink_weight`` (px, like the path loss).
     """
 
     arch: str = "cimednet"
@@ -333,6 +349,11 @@ class TrainConfig:
     default_style: str | None = None
     augment_styles: list[str] | None = None
     init_model: str | None = None
+    ink_mnist: str | None = None
+    ink_count: int = 20000
+    ink_val_count: int = 1000
+    ink_batch: int = 64
+    ink_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.arch not in ("imednet", "cimednet"):
@@ -363,6 +384,10 @@ class TrainConfig:
             raise ModelError(f"learning rate must be positive, got {self.lr}")
         if not (self.conv_lr_scale > 0 and math.isfinite(self.conv_lr_scale)):
             raise ModelError(f"conv_lr_scale must be positive, got {self.conv_lr_scale}")
+        if self.ink_count < 1 or self.ink_val_count < 1 or self.ink_batch < 1:
+            raise ModelError("ink_count, ink_val_count and ink_batch must be positive")
+        if not (self.ink_weight > 0 and math.isfinite(self.ink_weight)):
+            raise ModelError(f"ink_weight must be positive, got {self.ink_weight}")
 
     def arch_kwargs(self) -> dict:
         kw: dict[str, Any] = {"activation": self.activation, "dropout": float(self.dropout), "batchnorm": bool(self.batchnorm)}
@@ -518,6 +543,88 @@ def load_training_data(cfg: TrainConfig, *, progress: bool = False) -> TrainingD
     if len(set(styles)) > 1:  # pools of one style keep the fingerprint they always had
         fp_parts.append(np.array([STYLES.index(s) for s in styles], dtype=np.int64))
     return TrainingData(images, trajs, labels, params, tr, va, desc, _fingerprint(*fp_parts), sample_styles)
+
+
+@dataclass
+class InkData:
+    """Real images without pen paths for the ink loss.
+
+    ``images`` (N, 40, 40) float32 network inputs, ``points`` (N, K, 2) float32 medial-axis
+    points in network pixels padded to the longest, ``mask`` (N, K) bool (True: a real point);
+    ``val_*`` the same for the validation images; ``description`` what they are.
+    """
+
+    images: np.ndarray
+    points: np.ndarray
+    mask: np.ndarray
+    val_images: np.ndarray
+    val_points: np.ndarray
+    val_mask: np.ndarray
+    description: dict
+    fingerprint: str
+
+
+def ink_targets(raw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Preprocess images and find their medial axes.
+
+    Parameters
+    ----------
+    raw : (N, H, W) uint8 or float images (any polarity, as :func:`handwriting.images.preprocess`
+        reads them).
+
+    Returns
+    -------
+    images (M, 40, 40) float32, points (M, K, 2) float32, mask (M, K) bool, and the number of
+    images skipped (blank after preprocessing, or fewer than 2 medial-axis points).
+    """
+    from handwriting.errors import BlankImageError
+    from handwriting.images import medial_axis_points, preprocess
+
+    xs, pts = [], []
+    for img in raw:
+        try:
+            x = preprocess(img)
+        except BlankImageError:
+            continue
+        p = medial_axis_points(x)
+        if len(p) >= 2:
+            xs.append(np.asarray(x, dtype=np.float32))
+            pts.append(p)
+    if not xs:
+        raise DatasetError("no image gave ink to train on")
+    k = max(len(p) for p in pts)
+    points = np.zeros((len(pts), k, 2), dtype=np.float32)
+    mask = np.zeros((len(pts), k), dtype=bool)
+    for i, p in enumerate(pts):
+        points[i, : len(p)] = p
+        mask[i, : len(p)] = True
+    return np.stack(xs), points, mask, len(raw) - len(xs)
+
+
+def load_ink_data(cfg: TrainConfig) -> InkData:
+    """The real images of ``cfg.ink_mnist`` for the ink loss (training: MNIST train images less
+    the evaluation indices; validation: MNIST test images), drawn with ``cfg.seed``.
+
+    Raises
+    ------
+    DatasetError
+        The folder is missing or its files are malformed.
+    """
+    from handwriting.mnist import load_mnist
+
+    assert cfg.ink_mnist is not None
+    tr_img, _tr_lab, tr_idx = load_mnist(cfg.ink_mnist, "train", exclude_eval=True)
+    te_img, _te_lab, te_idx = load_mnist(cfg.ink_mnist, "test")
+    rng = np.random.default_rng([cfg.seed, 0x1A4C])
+    pick = np.sort(rng.choice(len(tr_img), min(cfg.ink_count, len(tr_img)), replace=False))
+    vpick = np.sort(rng.choice(len(te_img), min(cfg.ink_val_count, len(te_img)), replace=False))
+    x, p, m, skipped = ink_targets(tr_img[pick])
+    vx, vp, vm, vskipped = ink_targets(te_img[vpick])
+    desc = {"mnist_train_images": int(len(x)), "mnist_test_images_for_validation": int(len(vx)),
+            "skipped": int(skipped + vskipped), "excluded": "the evaluation indices (handwriting.mnist.EXCLUDED_TRAIN_RANGES)",
+            "style_code": HUMAN_STYLE, "loss": "symmetric chamfer to the medial axis of the preprocessed image",
+            "weight": cfg.ink_weight, "batch": cfg.ink_batch}
+    return InkData(x, p, m, vx, vp, vm, desc, _fingerprint(tr_idx[pick], te_idx[vpick], x[:: max(1, len(x) // 64)]))
 
 
 # --------------------------------------------------------------------------------------------
@@ -727,6 +834,33 @@ def _path_distance(pred_traj: torch.Tensor, true_traj: torch.Tensor, true_path: 
     return _traj_distance(resample_arclength_torch(pred_traj, n), true_path)
 
 
+def ink_distance(pred_traj: torch.Tensor, points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Symmetric chamfer distance between predicted paths and the ink's medial axis.
+
+    Parameters
+    ----------
+    pred_traj : (B, T, 2) tensor, px
+        Roll-outs; resampled by arc length to T points first (so slow parts do not weigh more).
+    points : (B, K, 2) tensor, px
+        Medial-axis points (:func:`handwriting.images.medial_axis_points`), padded.
+    mask : (B, K) bool tensor
+        True for real points (at least one per row).
+
+    Returns
+    -------
+    (B,) tensor, px: half the mean distance from the path's points to the nearest ink point
+    plus half the mean distance from the ink points to the nearest path point. It does not see
+    where the path starts or which way it runs.
+    """
+    path = resample_arclength_torch(pred_traj, pred_traj.shape[1])
+    d = torch.sqrt(((path[:, :, None, :] - points[:, None, :, :]) ** 2).sum(-1) + 1e-6)  # (B, T, K)
+    d = torch.where(mask[:, None, :], d, torch.full_like(d, 1e6))
+    to_ink = d.min(dim=2).values.mean(dim=1)
+    m = mask.to(d.dtype)
+    to_path = (d.min(dim=1).values * m).sum(dim=1) / m.sum(dim=1).clamp(min=1.0)
+    return 0.5 * (to_ink + to_path)
+
+
 def _loss(out: torch.Tensor, target_scaled: torch.Tensor, true_traj: torch.Tensor, scaler: ParamScaler, cfg: TrainConfig,
           true_path: torch.Tensor | None = None) -> torch.Tensor:
     terms = []
@@ -763,6 +897,19 @@ def _validate(net: nn.Module, x: torch.Tensor, traj: torch.Tensor, scaler: Param
     return np.concatenate(out) if out else np.zeros(0)
 
 
+@torch.no_grad()
+def _validate_ink(net: nn.Module, x: torch.Tensor, points: torch.Tensor, mask: torch.Tensor, scaler: ParamScaler,
+                  codes: torch.Tensor | None, bs: int = 500) -> np.ndarray:
+    """(N,) :func:`ink_distance` of each validation image's prediction, px."""
+    net.eval()
+    out = []
+    for i in range(0, len(x), bs):
+        c = None if codes is None else codes[i : i + bs]
+        roll = dmpmod.rollout_torch(scaler.unscale_torch(_forward(net, x[i : i + bs], c)))
+        out.append(ink_distance(roll, points[i : i + bs], mask[i : i + bs]).double().numpy())
+    return np.concatenate(out) if out else np.zeros(0)
+
+
 def _val_by_style(dist: np.ndarray, styles: np.ndarray) -> tuple[float, dict[str, float]]:
     """The early-stopping criterion (the unweighted mean of the styles' mean distances) and each
     style's mean distance, px."""
@@ -772,7 +919,8 @@ def _val_by_style(dist: np.ndarray, styles: np.ndarray) -> tuple[float, dict[str
 
 def _check_resume_compatible(saved: TrainConfig, cfg: TrainConfig) -> None:
     keys = ("arch", "pooling", "hidden", "activation", "dropout", "batchnorm", "freeze_conv", "conv_lr_scale", "data", "gen",
-            "loss", "batch_size", "seed", "styles", "default_style", "augment_styles", "init_model")
+            "loss", "batch_size", "seed", "styles", "default_style", "augment_styles", "init_model",
+            "ink_mnist", "ink_count", "ink_val_count", "ink_batch", "ink_weight")
     a, b = saved.to_dict(), cfg.to_dict()
     diff = [k for k in keys if a[k] != b[k]]
     if diff:
@@ -855,12 +1003,21 @@ def train(
     data = load_training_data(cfg, progress=progress)
     if ckpt is not None and ckpt.get("data_fingerprint") != data.fingerprint:
         raise ModelError("the training data differ from the checkpoint's (files changed?)")
+    ink = load_ink_data(cfg) if cfg.ink_mnist else None
+    if ckpt is not None and ink is not None and ckpt.get("ink_fingerprint") != ink.fingerprint:
+        raise ModelError("the real images for the ink loss differ from the checkpoint's (MNIST files changed?)")
+    if ink is not None:
+        say(f"ink loss on {len(ink.images)} MNIST training images ({ink.description['skipped']} skipped), "
+            f"validated on {len(ink.val_images)} MNIST test images")
     dcfg = dmpmod.DEFAULT
     tr, va = data.train_idx, data.val_idx
     styles, default_style = cfg.resolve_styles(data.sample_styles.tolist())
     arch_kwargs = cfg.arch_kwargs()
     if styles:
         arch_kwargs["n_styles"] = len(styles)
+    if ink is not None and styles and HUMAN_STYLE not in styles:
+        raise ModelError(f"the ink loss reads real images in the {HUMAN_STYLE!r} style, which is not one of the styles "
+                         f"({', '.join(styles)})")
     init = _load_init_model(cfg, arch_kwargs, styles) if cfg.init_model and ckpt is None else None
     if ckpt is not None:
         scaler = ParamScaler.from_dict(ckpt["scaler"])
@@ -908,6 +1065,11 @@ def train(
     # The "path" loss compares with the targets resampled by arc length: once, here.
     p_tr = resample_arclength_torch(t_tr) if cfg.loss == "path" else None
     p_va = resample_arclength_torch(t_va) if cfg.loss == "path" else None
+    if ink is not None:
+        ink_x, ink_p, ink_m = (torch.from_numpy(a) for a in (ink.images, ink.points, ink.mask))
+        ink_vx, ink_vp, ink_vm = (torch.from_numpy(a) for a in (ink.val_images, ink.val_points, ink.val_mask))
+        ink_code = styles.index(HUMAN_STYLE) if styles else None
+        ink_vc = None if ink_code is None else torch.full((len(ink_vx),), ink_code, dtype=torch.int64)
     # Which training samples the on-the-fly augmentation may touch (None: all).
     aug_mask = None
     if cfg.augment and cfg.augment_styles is not None:
@@ -963,8 +1125,19 @@ def train(
                 if cfg.augment:
                     aug = augment_batch(xb, cfg.augment, gen, cfg.aug_prob)
                     xb = aug if aug_mask is None else torch.where(aug_mask[idx][:, None, None], aug, xb)
-                loss = _loss(_forward(net, xb, None if c_tr is None else c_tr[idx]), s_tr[idx], t_tr[idx], scaler, cfg,
-                             None if p_tr is None else p_tr[idx])
+                cb = None if c_tr is None else c_tr[idx]
+                if ink is None:
+                    out = _forward(net, xb, cb)
+                else:  # one forward pass over the synthetic batch and a batch of real images
+                    j = torch.randint(len(ink_x), (cfg.ink_batch,), generator=gen)
+                    if cb is not None:
+                        cb = torch.cat([cb, torch.full((len(j),), ink_code, dtype=cb.dtype)])
+                    both = _forward(net, torch.cat([xb, ink_x[j]]), cb)
+                    out, out_ink = both[: len(idx)], both[len(idx) :]
+                loss = _loss(out, s_tr[idx], t_tr[idx], scaler, cfg, None if p_tr is None else p_tr[idx])
+                if ink is not None:
+                    roll_ink = dmpmod.rollout_torch(scaler.unscale_torch(out_ink))
+                    loss = loss + cfg.ink_weight * ink_distance(roll_ink, ink_p[j], ink_m[j]).mean()
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
@@ -972,6 +1145,10 @@ def train(
                 total += float(loss.detach()) * len(idx)
                 count += len(idx)
             val, val_by = _val_by_style(_validate(net, x_va, t_va, scaler, c_va, paths=p_va), va_styles)
+            val_ink = None
+            if ink is not None:  # one more term of the early-stopping mean
+                val_ink = float(_validate_ink(net, ink_vx, ink_vp, ink_vm, scaler, ink_vc).mean())
+                val = float(np.mean([*val_by.values(), val_ink]))
             if not math.isfinite(val):
                 raise ModelError(f"training diverged at epoch {epoch + 1} (validation distance {val}); lower the learning rate")
             if val < best_val:
@@ -984,6 +1161,7 @@ def train(
                 "train_loss": total / max(count, 1),
                 "val_px": val,
                 "val_px_by_style": val_by,
+                **({} if val_ink is None else {"val_ink_px": val_ink}),
                 "lr": opt.param_groups[0]["lr"],
                 "seconds": time.perf_counter() - t_ep,
             }
@@ -1006,6 +1184,7 @@ def train(
                     "default_style": default_style,
                     "torch_rng": torch.get_rng_state(),
                     "data_fingerprint": data.fingerprint,
+                    "ink_fingerprint": None if ink is None else ink.fingerprint,
                     "pretraining": pre_info,
                     "seconds": elapsed,
                 },
@@ -1016,7 +1195,8 @@ def train(
             bar.set_postfix(f"loss {rec['train_loss']:.4f} val {val:.4f} px best {best_val:.4f}@{best_epoch}")
             bar.update(1)
             if log_every and ((epoch + 1) % log_every == 0 or epoch + 1 == cfg.epochs):
-                per = " (" + ", ".join(f"{k} {v:.4f}" for k, v in val_by.items()) + ")" if len(val_by) > 1 else ""
+                terms = {**val_by, **({} if val_ink is None else {"ink": val_ink})}
+                per = " (" + ", ".join(f"{k} {v:.4f}" for k, v in terms.items()) + ")" if len(terms) > 1 else ""
                 say(
                     f"epoch {epoch + 1}/{cfg.epochs}: loss {rec['train_loss']:.5f}, val {val:.4f} px{per}, "
                     f"best {best_val:.4f} px @ {best_epoch}, lr {rec['lr']:.2e}, {rec['seconds']:.1f} s/epoch"
@@ -1024,7 +1204,8 @@ def train(
         else:
             stopped_early = bad_epochs >= cfg.patience and len(history) < cfg.epochs
     seconds = prior_seconds + time.perf_counter() - t_start
-    best_by = next((h.get("val_px_by_style", {}) for h in history if h["epoch"] == best_epoch), {})
+    best_rec = next((h for h in history if h["epoch"] == best_epoch), {})
+    best_by = best_rec.get("val_px_by_style", {})
     net.load_state_dict(best_state)
     for p in net.parameters():
         p.requires_grad_(False)
@@ -1045,14 +1226,17 @@ def train(
             "n_val": int(len(va)),
             "split": "70/15/15, seed %d (test part unused)" % cfg.split_seed,
             "augment": list(cfg.augment),
+            **({} if ink is None else {"ink": ink.description}),
         },
         "pretraining": pre_info,
         "metrics": {
             "val_mean_point_distance_px": round(best_val, 5),
             "val_distance": "paths resampled by arc length" if cfg.loss == "path" else "equal-time points",
             "val_mean_point_distance_px_by_style": {k: round(v, 5) for k, v in best_by.items()},
-            "early_stopping": "unweighted mean of the styles' validation mean point distances" if len(best_by) > 1
-            else "validation mean point distance",
+            "early_stopping": ("unweighted mean of the styles' validation mean point distances" if len(best_by) > 1
+                               else "validation mean point distance")
+            + (" and the ink distance on held-out MNIST test images" if ink is not None else ""),
+            **({} if ink is None else {"val_ink_px": round(float(best_rec.get("val_ink_px", math.nan)), 5)}),
         },
         "n_parameters": count_parameters(net),
     }
@@ -1206,6 +1390,14 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
                    "the paper's variants 'paper')")
     p.add_argument("--default-style", choices=STYLES, default=None,
                    help="the model's default style (default: human when it is a code, else the first)")
+    p.add_argument("--ink-mnist", type=Path, default=None, metavar="DIR",
+                   help="MNIST IDX folder: also train on real images without pen paths, with the ink loss (chamfer "
+                   "distance to the ink's medial axis; evaluation indices left out)")
+    p.add_argument("--ink-count", type=argtypes.positive_int, default=20000, help="MNIST training images for the ink loss")
+    p.add_argument("--ink-val-count", type=argtypes.positive_int, default=1000,
+                   help="MNIST test images validating the ink loss")
+    p.add_argument("--ink-batch", type=argtypes.positive_int, default=64, help="real images per step")
+    p.add_argument("--ink-weight", type=argtypes.positive_float, default=1.0, help="weight of the ink loss")
     p.add_argument("--seed", type=argtypes.seed, default=0)
     p.add_argument("--threads", type=argtypes.positive_int, default=None, help="torch threads (default min(2, CPUs))")
     p.add_argument("--log-every", type=argtypes.positive_int, default=10, help="epochs between status lines")
@@ -1249,6 +1441,11 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         default_style=args.default_style,
         augment_styles=args.augment_styles,
         init_model=str(args.init) if args.init else None,
+        ink_mnist=str(args.ink_mnist) if args.ink_mnist else None,
+        ink_count=args.ink_count,
+        ink_val_count=args.ink_val_count,
+        ink_batch=args.ink_batch,
+        ink_weight=args.ink_weight,
     )
 
 
@@ -1265,8 +1462,9 @@ def cli_train(argv: Sequence[str], parser_cls: type) -> int:
     if parent.exists() and not os.access(parent, os.W_OK):
         raise OutputError(f"cannot write {str(out)!r}: folder {str(parent)!r} is not writable")
     variants = [str(load_dataset(d).variant) for d in args.data]  # fail fast, before any pre-training
-    if args.mnist is not None and not args.mnist.is_dir():
-        raise DatasetError(f"MNIST folder {str(args.mnist)!r} does not exist")
+    for folder in (args.mnist, args.ink_mnist):
+        if folder is not None and not folder.is_dir():
+            raise DatasetError(f"MNIST folder {str(folder)!r} does not exist")
     if args.pretrained_conv is not None and not args.pretrained_conv.is_file():
         raise ModelError(f"pre-trained classifier file {str(args.pretrained_conv)!r} does not exist")
     if args.init is not None and not args.init.is_file():

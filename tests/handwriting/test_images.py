@@ -724,3 +724,37 @@ def test_examples_are_committed_small_regenerable_and_preprocess_well():
         q = to_network(A, path)
         assert along(x, q).mean() > 0.8, name
         assert abs(np.ptp(q[:, 1]) - TARGET_H) < 1.0, name
+
+
+# ------------------------------------------------------------------------------------ medial axis
+
+
+def test_medial_axis_points_follow_the_pen_path():
+    from handwriting.datasets import make_dataset
+
+    ds = make_dataset("human", per_digit=4, seed=55)
+    to_ink, to_path = [], []
+    for img, path in zip(ds.images, ds.trajectories):
+        pts = I.medial_axis_points(img)
+        assert pts.dtype == np.float32 and pts.ndim == 2 and pts.shape[1] == 2 and len(pts) > 20
+        d = np.sqrt(((path[:, None, :] - pts[None, :, :]) ** 2).sum(-1))
+        to_ink.append(d.min(1).mean())
+        to_path.append(d.min(0).mean())
+        # at most one point per 0.5 px cell
+        cells = np.floor(pts / 0.5).astype(int)
+        assert len(np.unique(cells, axis=0)) == len(pts)
+    # measured over 200 digits: 0.33 px from path to points, 0.23 px from points to path
+    assert np.mean(to_ink) < 0.5 and np.mean(to_path) < 0.35, (np.mean(to_ink), np.mean(to_path))
+    assert max(to_path) < 0.8
+
+
+def test_medial_axis_of_a_drawn_line_is_the_line():
+    img = np.zeros((40, 40), np.float32)
+    img[19:22, 8:32] = 1.0  # a bar 3 px thick from x = 8 to 32: its centre line y = 20.5
+    pts = I.medial_axis_points(img)
+    assert np.abs(pts[:, 1] - 20.5).max() <= 0.25
+    assert pts[:, 0].min() < 10.0 and pts[:, 0].max() > 30.0  # to within 2 px (half the bar's width + 0.5) of its ends
+    assert np.all(np.diff(np.sort(pts[:, 0])) <= 0.5 + 1e-6)  # no gaps along it
+    assert I.medial_axis_points(np.zeros((40, 40), np.float32)).shape == (0, 2)
+    with pytest.raises(ValueError, match="2-D"):
+        I.medial_axis_points(np.zeros((2, 40, 40), np.float32))

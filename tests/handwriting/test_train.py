@@ -422,3 +422,88 @@ def test_cli_train_with_human_data_and_styles(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and err[-1].startswith("handwrite: error:") and "leave out" in err[-1]
     assert not (tmp_path / "n.pt").exists()
+
+
+# ------------------------------------------------------------------------------------ ink loss
+
+
+def test_ink_distance_matches_a_direct_computation(rng):
+    from handwriting.evaluate import resample_arclength
+    from handwriting.train import ink_distance
+
+    paths = np.cumsum(rng.normal(size=(3, 50, 2)), axis=1)
+    pts = rng.normal(size=(3, 30, 2)) * 4
+    mask = np.ones((3, 30), bool)
+    mask[1, 20:] = False
+    pts[1, 20:] = 1e3  # padding far away must not count
+    got = ink_distance(torch.tensor(paths), torch.tensor(pts), torch.tensor(mask)).numpy()
+    for b in range(3):
+        p = resample_arclength(paths[b], 50)
+        q = pts[b][mask[b]]
+        d = np.sqrt(((p[:, None] - q[None]) ** 2).sum(-1))
+        assert got[b] == pytest.approx(0.5 * (d.min(1).mean() + d.min(0).mean()), abs=1e-5)
+    # blind to direction and timing: the reversed path scores the same
+    rev = ink_distance(torch.tensor(paths[:, ::-1].copy()), torch.tensor(pts), torch.tensor(mask)).numpy()
+    np.testing.assert_allclose(rev, got, atol=1e-6)
+    # a path scored against its own (resampled) points: zero but for the smoothing; finite gradients
+    x = torch.tensor(paths[:1], requires_grad=True)
+    own = torch.tensor(resample_arclength(paths[0], 50)[None])
+    d0 = ink_distance(x, own, torch.ones(1, 50, dtype=torch.bool))
+    assert float(d0.detach()) < 2e-3
+    d0.sum().backward()
+    assert torch.isfinite(x.grad).all()
+
+
+def _fake_mnist(folder: Path, n_test: int = 40) -> None:
+    """MNIST-like IDX files whose usable training images (indices >= 1000) are synthetic digits."""
+    import cv2
+
+    from handwriting.datasets import make_dataset
+
+    folder.mkdir()
+    ds = make_dataset("human", per_digit=8, seed=77)
+    small = np.stack([cv2.resize(x, (28, 28), interpolation=cv2.INTER_AREA) for x in ds.images])
+    small = (np.clip(small, 0, 1) * 255).astype(np.uint8)
+    train_imgs = np.zeros((1000 + 60, 28, 28), np.uint8)  # indices 0-999 are excluded anyway
+    train_imgs[1000:] = small[:60]
+    _write_idx(folder / "train-images-idx3-ubyte.gz", train_imgs)
+    _write_idx(folder / "train-labels-idx1-ubyte.gz", (np.arange(len(train_imgs)) % 10).astype(np.uint8))
+    _write_idx(folder / "t10k-images-idx3-ubyte.gz", small[-n_test:])
+    _write_idx(folder / "t10k-labels-idx1-ubyte.gz", ds.labels[-n_test:].astype(np.uint8))
+
+
+def test_training_with_the_ink_loss(tmp_path):
+    from handwriting.train import load_ink_data
+
+    _fake_mnist(tmp_path / "mnist")
+    kw = dict(ink_mnist=str(tmp_path / "mnist"), ink_count=50, ink_val_count=20, ink_batch=8)
+    ink = load_ink_data(_cfg(**kw))
+    assert ink.images.shape == (50, 40, 40) and ink.val_images.shape == (20, 40, 40)
+    assert ink.points.shape[0] == 50 and ink.mask.any(axis=1).all()
+    assert load_ink_data(_cfg(**kw)).fingerprint == ink.fingerprint  # the same seed, the same images
+    res = train(_cfg(epochs=6, lr=3e-3, **kw), run_dir=tmp_path / "run", progress=False, log=lambda s: None)
+    h = res.history
+    assert all("val_ink_px" in r for r in h)
+    for r in h:  # the early-stopping figure: the mean of the style's distance and the ink distance
+        assert r["val_px"] == pytest.approx(0.5 * (r["val_px_by_style"]["paper"] + r["val_ink_px"]))
+    assert min(r["val_ink_px"] for r in h) < 0.8 * h[0]["val_ink_px"], [r["val_ink_px"] for r in h]
+    info = res.model.info
+    assert info["data"]["ink"]["mnist_train_images"] == 50
+    assert info["metrics"]["val_ink_px"] == pytest.approx(next(r["val_ink_px"] for r in h if r["epoch"] == res.best_epoch), abs=1e-5)
+    # a resumed run must use the same real images
+    with pytest.raises(ModelError, match="other settings.*ink_count"):
+        train(_cfg(epochs=7, lr=3e-3, **{**kw, "ink_count": 40}), run_dir=tmp_path / "run", resume=True, progress=False,
+              log=lambda s: None)
+    # the real images are read in the human style: a model without it cannot take them
+    with pytest.raises(ModelError, match="'human' style"):
+        train(_cfg(epochs=1, styles=["paper"], **kw), run_dir=tmp_path / "p", progress=False, log=lambda s: None)
+    with pytest.raises(ModelError, match="ink_weight"):
+        _cfg(ink_weight=0.0)
+
+
+def test_cli_train_ink_folder_missing(tmp_path, capsys):
+    rc = main(["train", "--out", str(tmp_path / "m.pt"), "--ink-mnist", str(tmp_path / "nomnist")])
+    assert rc == DatasetError.exit_code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not exist" in err[0]
+    assert not (tmp_path / "m.pt").exists()
