@@ -105,12 +105,13 @@ def test_set_result_and_json_shape(rng):
 def test_shipped_model_accuracy_on_fixed_seed_set():
     """The shipped model on 100 fresh digits of four sets (seed 1000, never used for training).
 
-    Measured when the model was shipped (docs/results.md): s-mnist 0.116, awgn-9.5 0.162,
-    rc-awgn 0.198 px in the paper style, human 0.193 px in the human style (worst digit 8: 0.41).
+    Measured when the model was shipped (docs/results.md): s-mnist 0.115, awgn-9.5 0.167,
+    rc-awgn 0.205 px in the paper style, human 0.202 px in the human style (worst digit 8: 0.50;
+    the model before it: 0.115, 0.162, 0.198, 0.193, 0.41).
     The limits leave a margin of about 30 % and stay well below the paper's best (0.19, 1.02,
     1.93 px); a clean-only model fails the noisy limits (awgn-9.5 ~0.5-1.8 px). The style code
-    matters: the human digits in the paper style score 0.77 px (the 0s 2.9 px: the paper's zeros
-    start at their rightmost point), the s-MNIST digits in the human style 0.48 px.
+    matters: the human digits in the paper style score 0.83 px (the 0s 2.9 px: the paper's zeros
+    start at their rightmost point), the s-MNIST digits in the human style 0.64 px.
     """
     import handwriting
 
@@ -128,6 +129,30 @@ def test_shipped_model_accuracy_on_fixed_seed_set():
     assert max(res["human"].per_digit.values()) < 0.55, res["human"].per_digit
     swapped = ev.evaluate_model(model, variants=["human"], per_digit=10, seed=ev.DEFAULT_EVAL_SEED, style="paper")["human"]
     assert swapped.mean > 2.5 * res["human"].mean and swapped.per_digit[0] > 1.5, swapped.per_digit
+
+
+MNIST = Path(__file__).resolve().parents[3] / "shared" / "data" / "mnist"
+
+
+@pytest.mark.skipif(not (MNIST / "t10k-images-idx3-ubyte.gz").exists(), reason="needs ../shared/data/mnist")
+def test_shipped_model_follows_the_ink_of_real_digits():
+    """Real MNIST test images (no pen paths; not the traced evaluation images): the predicted path
+    against the ink's medial axis (the ink loss's distance). Measured on the first 200: 0.499 px
+    mean, worst digit 0.90 px; the model before the ink loss: 0.949 and 1.50 px."""
+    import torch
+
+    import handwriting
+    from handwriting.mnist import load_mnist
+    from handwriting.train import ink_distance, ink_targets
+
+    imgs, labels, _ = load_mnist(MNIST, "test")
+    x, pts, mask, skipped = ink_targets(imgs[:200])
+    assert skipped == 0
+    pred = handwriting.load_model().predict_trajectories(x).astype(np.float32)
+    d = ink_distance(torch.from_numpy(pred), torch.from_numpy(pts), torch.from_numpy(mask)).numpy()
+    per = [float(d[labels[:200] == k].mean()) for k in range(10)]
+    assert d.mean() < 0.65, d.mean()
+    assert max(per) < 1.1, per
 
 
 # ------------------------------------------------------------------------------------ real

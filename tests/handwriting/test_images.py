@@ -685,7 +685,7 @@ def test_predicted_path_follows_a_big_rotated_digit():
     native = np.stack([D.render_trajectory(to_network(A, p)) for A, p in zip(transforms, truths)])
     native_errs = [float(paper_measure(t, to_network(A, p)))
                    for t, A, p in zip(model.predict_trajectories(native, style), transforms, truths)]
-    # measured with the shipped model: worst 0.30 px, mean 0.122 (native 0.143)
+    # measured with the shipped model: worst 0.39 px, mean 0.129 (native 0.150)
     assert max(errs) < 0.6 and np.mean(errs) < 0.2, errs
     assert np.mean(errs) < 1.3 * np.mean(native_errs) + 0.1, (errs, native_errs)
 

@@ -198,7 +198,7 @@ def test_one_plan_writes_every_digit(robot, name, pipelines, image_to_paper_mm, 
         tb = image_to_paper_mm(rep, true_box(p).reshape(2, 2))
         true_mm = np.array([tb[:, 0].min(), tb[:, 1].min(), tb[:, 0].max(), tb[:, 1].max()])
         # (where two digits touch, the cut may give a few mm of one's stroke end to the other;
-        # measured 4.1 mm: the 4's crossbar end, cut off with the 8)
+        # measured 4.3 mm: the 4's crossbar end, cut off with the 8; the other digits at most 1.6 mm)
         touching = name == "touching" and i in (1, 2)
         assert np.abs(pb - true_mm).max() < (5.0 if touching else 2.0), (i, pb, true_mm)
         assert d["height_mm"] == pytest.approx(true_mm[3] - true_mm[1], rel=0.12 if touching else 0.08)

@@ -7,10 +7,10 @@ style) with a pen of varying width on a slightly uneven page, 300-600 px, turned
 preprocessing, the shipped network, Drake IK, TOPP-RA, the Drake contact simulation, the measures.
 
 Measured (shipped model, 30 runs, this machine): tip error while drawing at most
-0.017 / 0.058 / 0.071 mm rms and 0.022 / 0.069 / 0.085 mm max (iiwa / panda / ur5e), ink DTW
-at most 0.028 / 0.043 / 0.048 mm, contact on 100 % of pen-down time and 0 % of pen-up time,
-limit ratios at most 1.0010; the planned path within 0.44 mm (DTW) of the digit that was
-drawn for nine digits, 1.36 mm for the 2 (its small loop at the base). The tracking bounds below are about
+0.017 / 0.058 / 0.071 mm rms and 0.022 / 0.067 / 0.086 mm max (iiwa / panda / ur5e), ink DTW
+at most 0.034 / 0.043 / 0.049 mm, contact on 100 % of pen-down time and 0 % of pen-up time,
+limit ratios at most 1.0011; the planned path within 0.49 mm (DTW) of the digit that was
+drawn for nine digits, 1.31 mm for the 2 (its small loop at the base). The tracking bounds below are about
 twice the measured figures (issue 5's bounds are looser: 0.5 mm rms, 2 mm max, 0.5 mm DTW,
 99 % / 0.1 % contact, 1.005).
 """
@@ -42,7 +42,7 @@ BOUNDS = {
 MIN_DOWN_CONTACT = 0.995
 MAX_UP_CONTACT = 0.001
 MAX_LIMIT_RATIO = 1.005
-# planned path vs the digit in the image (the network's accuracy: 0.09-0.44 mm, the 2 1.36 mm)
+# planned path vs the digit in the image (the network's accuracy: up to 0.49 mm, the 2 1.31 mm)
 MAX_PATH_DTW_MM = {d: 2.0 if d == 2 else 0.9 for d in DIGITS}
 
 
