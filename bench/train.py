@@ -7,6 +7,9 @@ and the authors' unpooled CIMEDNet:
     ``--steps`` steps after 3 warm-up steps, for the parameter loss and the trajectory loss
     (differentiable DMP roll-out), and the implied time per epoch on 14,000 samples
     (the paper's 70 % of 20,000);
+  * for the shipped network (2 styles), the same for the ``path`` loss and for the ``path`` loss
+    with the ink loss (``--ink-batch`` real images per step beside the batch, ``--ink-points``
+    medial-axis points each, as ``handwrite train --ink-mnist`` does);
   * the median time of a real epoch through :func:`handwriting.train.train` on generated
     data, for the pooled CIMEDNet (``--real-epochs``; includes shuffling, validation and the
     checkpoint written after every epoch).
@@ -27,12 +30,14 @@ import numpy as np
 import torch
 
 from handwriting.models import ParamScaler, build_network, count_parameters
-from handwriting.train import GenSpec, TrainConfig, _loss, train
+from handwriting import dmp as dmpmod
+from handwriting.train import GenSpec, TrainConfig, _loss, ink_distance, train
 
 N_EPOCH = 14_000
 
 
-def step_times(arch: str, kwargs: dict, loss: str, batch: int, steps: int, rng: np.random.Generator) -> list[float]:
+def step_times(arch: str, kwargs: dict, loss: str, batch: int, steps: int, rng: np.random.Generator,
+               ink_batch: int = 0, ink_points: int = 256) -> list[float]:
     torch.manual_seed(0)
     net = build_network(arch, **kwargs)
     x = torch.from_numpy(rng.random((batch, 40, 40), dtype=np.float32))
@@ -42,11 +47,18 @@ def step_times(arch: str, kwargs: dict, loss: str, batch: int, steps: int, rng: 
     cfg = TrainConfig(arch=arch, loss=loss)
     opt = torch.optim.AdamW(net.parameters(), lr=1e-3)
     n_styles = int(kwargs.get("n_styles", 0))
-    codes = torch.from_numpy(rng.integers(0, n_styles, batch)) if n_styles else None
+    codes = torch.from_numpy(rng.integers(0, n_styles, batch + ink_batch)) if n_styles else None
+    xi = torch.from_numpy(rng.random((ink_batch, 40, 40), dtype=np.float32))
+    pts = torch.from_numpy((rng.random((ink_batch, ink_points, 2)) * 40).astype(np.float32))
+    mask = torch.ones(ink_batch, ink_points, dtype=torch.bool)
     out = []
     for i in range(steps + 3):
         t0 = time.perf_counter()
-        lval = _loss(net(x) if codes is None else net(x, codes), target, traj, scaler, cfg)
+        xb = torch.cat([x, xi]) if ink_batch else x
+        o = net(xb) if codes is None else net(xb, codes)
+        lval = _loss(o[:batch], target, traj, scaler, cfg)
+        if ink_batch:
+            lval = lval + ink_distance(dmpmod.rollout_torch(scaler.unscale_torch(o[batch:])), pts, mask).mean()
         opt.zero_grad(set_to_none=True)
         lval.backward()
         opt.step()
@@ -62,6 +74,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=15)
     ap.add_argument("--real-epochs", type=int, default=2, help="epochs of a real train() run (0: skip)")
     ap.add_argument("--skip-unpooled", action="store_true")
+    ap.add_argument("--ink-batch", type=int, default=64)
+    ap.add_argument("--ink-points", type=int, default=256)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
@@ -78,6 +92,12 @@ def main() -> None:
             ts = step_times(arch, kw, loss, args.batch_size, args.steps, rng)
             med = statistics.median(ts)
             print(f"{name:<28}{n:>12,}{n * 4 / 2**20:>10.1f}{loss:>12}{med * 1e3:>10.1f}{med * N_EPOCH / args.batch_size:>11.1f}")
+    kw = {"pooling": True, "n_styles": 2}
+    n = count_parameters(build_network("cimednet", **kw))
+    for label, ink in (("path", 0), ("path + ink", args.ink_batch)):
+        med = statistics.median(step_times("cimednet", kw, "path", args.batch_size, args.steps, rng, ink, args.ink_points))
+        print(f"{'CIMEDNet pooled, 2 styles':<28}{n:>12,}{n * 4 / 2**20:>10.1f}{label:>12}{med * 1e3:>10.1f}"
+              f"{med * N_EPOCH / args.batch_size:>11.1f}")
     if args.real_epochs > 0:
         with tempfile.TemporaryDirectory() as tmp:
             cfg = TrainConfig(arch="cimednet", gen=[GenSpec(per_digit=2000, seed=0)], pretrain="none",

@@ -853,11 +853,15 @@ def ink_distance(pred_traj: torch.Tensor, points: torch.Tensor, mask: torch.Tens
     where the path starts or which way it runs.
     """
     path = resample_arclength_torch(pred_traj, pred_traj.shape[1])
-    d = torch.sqrt(((path[:, :, None, :] - points[:, None, :, :]) ** 2).sum(-1) + 1e-6)  # (B, T, K)
-    d = torch.where(mask[:, None, :], d, torch.full_like(d, 1e6))
-    to_ink = d.min(dim=2).values.mean(dim=1)
-    m = mask.to(d.dtype)
-    to_path = (d.min(dim=1).values * m).sum(dim=1) / m.sum(dim=1).clamp(min=1.0)
+    # Squared distances as |p|^2 + |q|^2 - 2 p.q (one batched matrix product, no (B, T, K, 2)
+    # tensor), about each path's centre for precision; the square root only of the minima.
+    c = path.detach().mean(dim=1, keepdim=True)
+    p, q = path - c, points - c
+    d2 = (p * p).sum(-1)[:, :, None] + (q * q).sum(-1)[:, None, :] - 2.0 * torch.bmm(p, q.transpose(1, 2))  # (B, T, K)
+    d2 = d2.clamp(min=0.0) + (~mask)[:, None, :].to(d2.dtype) * 1e12
+    to_ink = torch.sqrt(d2.min(dim=2).values + 1e-6).mean(dim=1)
+    m = mask.to(d2.dtype)
+    to_path = (torch.sqrt(d2.min(dim=1).values + 1e-6) * m).sum(dim=1) / m.sum(dim=1).clamp(min=1.0)
     return 0.5 * (to_ink + to_path)
 
 
