@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 from handwriting.datasets import make_dataset  # noqa: E402
 from handwriting.evaluate import paper_measure, resample_arclength  # noqa: E402
 from handwriting.models import load_model  # noqa: E402
-from handwriting.train import TrainConfig, ink_distance, load_ink_data  # noqa: E402
+from handwriting.train import TrainConfig, load_ink_data, model_ink_distances  # noqa: E402
 
 
 def main() -> None:
@@ -49,8 +49,7 @@ def main() -> None:
         per = " ".join(f"{d[ds.labels == k].mean():.2f}" for k in range(10))
         line = f"{path}: human arc-length DTW {d.mean():.4f} px (per digit {per})"
         if ink is not None:
-            p = m.predict_trajectories(ink.val_images, style).astype(np.float32)
-            e = ink_distance(torch.from_numpy(p), torch.from_numpy(ink.val_points), torch.from_numpy(ink.val_mask)).numpy()
+            e = model_ink_distances(m, ink.val_images, ink.val_points, ink.val_mask)
             line += f"; ink distance on {len(e)} MNIST test images {e.mean():.4f} px"
         print(line, flush=True)
 

@@ -30,8 +30,7 @@ import numpy as np
 import torch
 
 from handwriting.models import ParamScaler, build_network, count_parameters
-from handwriting import dmp as dmpmod
-from handwriting.train import GenSpec, TrainConfig, _loss, ink_distance, train
+from handwriting.train import GenSpec, TrainConfig, _batch_loss, _InkBatch, train
 
 N_EPOCH = 14_000
 
@@ -47,18 +46,16 @@ def step_times(arch: str, kwargs: dict, loss: str, batch: int, steps: int, rng: 
     cfg = TrainConfig(arch=arch, loss=loss)
     opt = torch.optim.AdamW(net.parameters(), lr=1e-3)
     n_styles = int(kwargs.get("n_styles", 0))
-    codes = torch.from_numpy(rng.integers(0, n_styles, batch + ink_batch)) if n_styles else None
-    xi = torch.from_numpy(rng.random((ink_batch, 40, 40), dtype=np.float32))
-    pts = torch.from_numpy((rng.random((ink_batch, ink_points, 2)) * 40).astype(np.float32))
-    mask = torch.ones(ink_batch, ink_points, dtype=torch.bool)
+    codes = torch.from_numpy(rng.integers(0, n_styles, batch)) if n_styles else None
+    ink = None
+    if ink_batch:
+        ink = _InkBatch(torch.from_numpy(rng.random((ink_batch, 40, 40), dtype=np.float32)),
+                        torch.from_numpy((rng.random((ink_batch, ink_points, 2)) * 40).astype(np.float32)),
+                        torch.ones(ink_batch, ink_points, dtype=torch.bool), n_styles - 1 if n_styles else None)
     out = []
     for i in range(steps + 3):
         t0 = time.perf_counter()
-        xb = torch.cat([x, xi]) if ink_batch else x
-        o = net(xb) if codes is None else net(xb, codes)
-        lval = _loss(o[:batch], target, traj, scaler, cfg)
-        if ink_batch:
-            lval = lval + ink_distance(dmpmod.rollout_torch(scaler.unscale_torch(o[batch:])), pts, mask).mean()
+        lval = _batch_loss(net, scaler, cfg, x, codes, target, traj, ink=ink)
         opt.zero_grad(set_to_none=True)
         lval.backward()
         opt.step()

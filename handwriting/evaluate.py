@@ -581,7 +581,7 @@ def evaluate_parser(parser_cls: type) -> Any:
                    help=f"comma-separated test sets (default the paper's five; also {HUMAN_SET!r}: synthetic digits "
                    "drawn the way people write, in the model's human style)")
     p.add_argument("--real", type=Path, default=None, help="also measure on a hand-traced digit file (.npz)")
-    p.add_argument("--real-mode", choices=("preprocess", "pad", "both"), default="preprocess",
+    p.add_argument("--real-mode", choices=(*REAL_MODES, "both"), default="preprocess",
                    help="28 x 28 -> 40 x 40 through handwriting.preprocess (default: the product's path; row "
                    "'handtraced'), by zero-padding (row 'handtraced-pad'), or both")
     p.add_argument("--style", default=None,

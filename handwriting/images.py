@@ -714,9 +714,7 @@ def medial_axis_points(image: np.ndarray, *, threshold: float = 0.5, upsample: i
     mask = up >= threshold
     if not mask.any():
         return np.zeros((0, 2), dtype=np.float32)
-    dt = cv2.distanceTransform(np.pad(mask, 1).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
-    ridge, _ = _ridge(dt)
-    r, c = np.nonzero(ridge[1:-1, 1:-1])
+    r, c = np.nonzero(_mask_ridge(mask)[0])
     pts = np.stack([(c + 0.5) / upsample, (r + 0.5) / upsample], axis=1)
     _, first = np.unique(np.floor(pts / grid_px).astype(np.int64), axis=0, return_index=True)
     return pts[np.sort(first)].astype(np.float32)
@@ -751,13 +749,19 @@ def stroke_width(mask: np.ndarray) -> float:
     return _medial(m)[0]
 
 
-def _medial(mask: np.ndarray) -> tuple[float, tuple[float, float, float, float]]:
-    """Stroke width and the box (x0, y0, x1, y1) of the medial axis' pixel centres of ``mask``."""
+def _mask_ridge(mask: np.ndarray) -> tuple[np.ndarray, float]:
+    """:func:`_ridge` of the distance transform of binary ``mask`` (zero-padded, so ink at the
+    border ends there): the ridge mask, same shape as ``mask``, and its median distance."""
     dt = cv2.distanceTransform(np.pad(mask, 1).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
     ridge, med = _ridge(dt)
+    return ridge[1:-1, 1:-1], med
+
+
+def _medial(mask: np.ndarray) -> tuple[float, tuple[float, float, float, float]]:
+    """Stroke width and the box (x0, y0, x1, y1) of the medial axis' pixel centres of ``mask``."""
+    ridge, med = _mask_ridge(mask)
     cols, rows = np.flatnonzero(ridge.any(axis=0)), np.flatnonzero(ridge.any(axis=1))
-    # padded index i -> pixel centre (i - 1) + 0.5
-    box = (cols[0] - 0.5, rows[0] - 0.5, cols[-1] - 0.5, rows[-1] - 0.5)
+    box = (cols[0] + 0.5, rows[0] + 0.5, cols[-1] + 0.5, rows[-1] + 0.5)
     return _width_from_dt(med), tuple(float(v) for v in box)
 
 

@@ -86,6 +86,7 @@ __all__ = [
     "ink_targets",
     "load_ink_data",
     "ink_distance",
+    "model_ink_distances",
     "train",
     "model_from_checkpoint",
     "cli_train",
@@ -391,12 +392,16 @@ class TrainConfig:
         if not (self.ink_weight > 0 and math.isfinite(self.ink_weight)):
             raise ModelError(f"ink_weight must be positive, got {self.ink_weight}")
 
-    def arch_kwargs(self) -> dict:
+    def arch_kwargs(self, n_styles: int = 0) -> dict:
+        """Keyword arguments of :func:`handwriting.models.build_network` (``n_styles``: the
+        number of style codes, 0 for none)."""
         kw: dict[str, Any] = {"activation": self.activation, "dropout": float(self.dropout), "batchnorm": bool(self.batchnorm)}
         if self.hidden is not None:
             kw["hidden"] = [int(h) for h in self.hidden]
         if self.arch == "cimednet":
             kw["pooling"] = bool(self.pooling)
+        if n_styles:
+            kw["n_styles"] = int(n_styles)
         return kw
 
     def to_dict(self) -> dict:
@@ -873,10 +878,10 @@ def _loss(out: torch.Tensor, target_scaled: torch.Tensor, true_traj: torch.Tenso
     if cfg.loss in ("params", "both"):
         terms.append(((out - target_scaled) ** 2).mean())
     if cfg.loss in ("trajectory", "both"):
-        roll = dmpmod.rollout_torch(scaler.unscale_torch(out))
+        roll = _rollout(out, scaler)
         terms.append(cfg.traj_weight * _traj_distance(roll, true_traj).mean())
     if cfg.loss == "path":
-        roll = dmpmod.rollout_torch(scaler.unscale_torch(out))
+        roll = _rollout(out, scaler)
         path = _path_distance(roll, true_traj, true_path)
         terms.append(cfg.traj_weight * (path + PATH_TIME_WEIGHT * _traj_distance(roll, true_traj)).mean())
     return sum(terms)  # type: ignore[return-value]
@@ -886,34 +891,73 @@ def _forward(net: nn.Module, x: torch.Tensor, codes: torch.Tensor | None) -> tor
     return net(x) if codes is None else net(x, codes)
 
 
+def _rollout(out: torch.Tensor, scaler: ParamScaler) -> torch.Tensor:
+    """(B, 301, 2) roll-outs of the network's scaled outputs ``out``, px."""
+    return dmpmod.rollout_torch(scaler.unscale_torch(out))
+
+
+@dataclass
+class _InkBatch:
+    """Real images of one training step for the ink loss: images (B, 40, 40), medial-axis points
+    (B, K, 2) and their mask (B, K), and the style code index they are read in (None: no codes)."""
+
+    images: torch.Tensor
+    points: torch.Tensor
+    mask: torch.Tensor
+    code: int | None
+
+
+def _batch_loss(net: nn.Module, scaler: ParamScaler, cfg: TrainConfig, x: torch.Tensor, codes: torch.Tensor | None,
+                target_scaled: torch.Tensor, true_traj: torch.Tensor, true_path: torch.Tensor | None = None,
+                ink: _InkBatch | None = None) -> torch.Tensor:
+    """The training loss of one batch (:func:`_loss`), plus ``cfg.ink_weight`` times the mean
+    :func:`ink_distance` of ``ink``'s images, all in one forward pass."""
+    if ink is None:
+        return _loss(_forward(net, x, codes), target_scaled, true_traj, scaler, cfg, true_path)
+    if codes is not None:
+        codes = torch.cat([codes, torch.full((len(ink.images),), int(ink.code), dtype=codes.dtype)])
+    both = _forward(net, torch.cat([x, ink.images]), codes)
+    out, out_ink = both[: len(x)], both[len(x) :]
+    loss = _loss(out, target_scaled, true_traj, scaler, cfg, true_path)
+    return loss + cfg.ink_weight * ink_distance(_rollout(out_ink, scaler), ink.points, ink.mask).mean()
+
+
 @torch.no_grad()
+def _batched(net: nn.Module, x: torch.Tensor, scaler: ParamScaler, codes: torch.Tensor | None, bs: int,
+             distance: Callable[[torch.Tensor, slice], torch.Tensor]) -> np.ndarray:
+    """(N,) ``distance(roll-outs, rows)`` of ``x``'s predictions, ``bs`` images at a time (eval mode)."""
+    net.eval()
+    out = []
+    for i in range(0, len(x), bs):
+        rows = slice(i, i + bs)
+        roll = _rollout(_forward(net, x[rows], None if codes is None else codes[rows]), scaler)
+        out.append(distance(roll, rows).double().numpy())
+    return np.concatenate(out) if out else np.zeros(0)
+
+
 def _validate(net: nn.Module, x: torch.Tensor, traj: torch.Tensor, scaler: ParamScaler, codes: torch.Tensor | None = None,
               bs: int = 1000, paths: torch.Tensor | None = None) -> np.ndarray:
     """(N,) mean point distance of each validation sample's roll-out, px; with ``paths`` (``traj``
     resampled by arc length) between the paths resampled by arc length: the ``"path"`` loss's
     criterion."""
-    net.eval()
-    out = []
-    for i in range(0, len(x), bs):
-        c = None if codes is None else codes[i : i + bs]
-        roll = dmpmod.rollout_torch(scaler.unscale_torch(_forward(net, x[i : i + bs], c)))
-        t = traj[i : i + bs]
-        d = _traj_distance(roll, t) if paths is None else _path_distance(roll, t, paths[i : i + bs])
-        out.append(d.double().numpy())
-    return np.concatenate(out) if out else np.zeros(0)
+    if paths is None:
+        return _batched(net, x, scaler, codes, bs, lambda roll, r: _traj_distance(roll, traj[r]))
+    return _batched(net, x, scaler, codes, bs, lambda roll, r: _path_distance(roll, traj[r], paths[r]))
 
 
-@torch.no_grad()
 def _validate_ink(net: nn.Module, x: torch.Tensor, points: torch.Tensor, mask: torch.Tensor, scaler: ParamScaler,
                   codes: torch.Tensor | None, bs: int = 500) -> np.ndarray:
     """(N,) :func:`ink_distance` of each validation image's prediction, px."""
-    net.eval()
-    out = []
-    for i in range(0, len(x), bs):
-        c = None if codes is None else codes[i : i + bs]
-        roll = dmpmod.rollout_torch(scaler.unscale_torch(_forward(net, x[i : i + bs], c)))
-        out.append(ink_distance(roll, points[i : i + bs], mask[i : i + bs]).double().numpy())
-    return np.concatenate(out) if out else np.zeros(0)
+    return _batched(net, x, scaler, codes, bs, lambda roll, r: ink_distance(roll, points[r], mask[r]))
+
+
+def model_ink_distances(model: HandwritingModel, images: np.ndarray, points: np.ndarray, mask: np.ndarray,
+                        style: str | None = HUMAN_STYLE) -> np.ndarray:
+    """(N,) :func:`ink_distance` of a model's predictions for ``images`` (the output of
+    :func:`ink_targets`), px; ``style`` is used when the model has style codes."""
+    pred = model.predict_trajectories(images, style if model.styles else None).astype(np.float32)
+    with torch.no_grad():
+        return ink_distance(torch.from_numpy(pred), torch.from_numpy(points), torch.from_numpy(mask)).double().numpy()
 
 
 def _val_by_style(dist: np.ndarray, styles: np.ndarray) -> tuple[float, dict[str, float]]:
@@ -1018,9 +1062,7 @@ def train(
     dcfg = dmpmod.DEFAULT
     tr, va = data.train_idx, data.val_idx
     styles, default_style = cfg.resolve_styles(data.sample_styles.tolist())
-    arch_kwargs = cfg.arch_kwargs()
-    if styles:
-        arch_kwargs["n_styles"] = len(styles)
+    arch_kwargs = cfg.arch_kwargs(len(styles))
     if ink is not None and styles and HUMAN_STYLE not in styles:
         raise ModelError(f"the ink loss reads real images in the {HUMAN_STYLE!r} style, which is not one of the styles "
                          f"({', '.join(styles)})")
@@ -1131,19 +1173,12 @@ def train(
                 if cfg.augment:
                     aug = augment_batch(xb, cfg.augment, gen, cfg.aug_prob)
                     xb = aug if aug_mask is None else torch.where(aug_mask[idx][:, None, None], aug, xb)
-                cb = None if c_tr is None else c_tr[idx]
-                if ink is None:
-                    out = _forward(net, xb, cb)
-                else:  # one forward pass over the synthetic batch and a batch of real images
-                    j = torch.randint(len(ink_x), (cfg.ink_batch,), generator=gen)
-                    if cb is not None:
-                        cb = torch.cat([cb, torch.full((len(j),), ink_code, dtype=cb.dtype)])
-                    both = _forward(net, torch.cat([xb, ink_x[j]]), cb)
-                    out, out_ink = both[: len(idx)], both[len(idx) :]
-                loss = _loss(out, s_tr[idx], t_tr[idx], scaler, cfg, None if p_tr is None else p_tr[idx])
+                ink_batch = None
                 if ink is not None:
-                    roll_ink = dmpmod.rollout_torch(scaler.unscale_torch(out_ink))
-                    loss = loss + cfg.ink_weight * ink_distance(roll_ink, ink_p[j], ink_m[j]).mean()
+                    j = torch.randint(len(ink_x), (cfg.ink_batch,), generator=gen)
+                    ink_batch = _InkBatch(ink_x[j], ink_p[j], ink_m[j], ink_code)
+                loss = _batch_loss(net, scaler, cfg, xb, None if c_tr is None else c_tr[idx], s_tr[idx], t_tr[idx],
+                                   None if p_tr is None else p_tr[idx], ink_batch)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
@@ -1269,9 +1304,7 @@ def model_from_checkpoint(path: Path | str) -> HandwritingModel:
         cfg = TrainConfig.from_dict(ck["config"])
         styles = [str(x) for x in ck.get("styles") or []]
         default_style = ck.get("default_style")
-        kwargs = cfg.arch_kwargs()
-        if styles:
-            kwargs["n_styles"] = len(styles)
+        kwargs = cfg.arch_kwargs(len(styles))
         net = build_network(cfg.arch, **kwargs)
         net.load_state_dict(ck["best_state"])
         scaler = ParamScaler.from_dict(ck["scaler"])

@@ -139,17 +139,14 @@ def test_shipped_model_follows_the_ink_of_real_digits():
     """Real MNIST test images (no pen paths; not the traced evaluation images): the predicted path
     against the ink's medial axis (the ink loss's distance). Measured on the first 200: 0.499 px
     mean, worst digit 0.90 px; the model before the ink loss: 0.949 and 1.50 px."""
-    import torch
-
     import handwriting
     from handwriting.mnist import load_mnist
-    from handwriting.train import ink_distance, ink_targets
+    from handwriting.train import ink_targets, model_ink_distances
 
     imgs, labels, _ = load_mnist(MNIST, "test")
     x, pts, mask, skipped = ink_targets(imgs[:200])
     assert skipped == 0
-    pred = handwriting.load_model().predict_trajectories(x).astype(np.float32)
-    d = ink_distance(torch.from_numpy(pred), torch.from_numpy(pts), torch.from_numpy(mask)).numpy()
+    d = model_ink_distances(handwriting.load_model(), x, pts, mask)
     per = [float(d[labels[:200] == k].mean()) for k in range(10)]
     assert d.mean() < 0.65, d.mean()
     assert max(per) < 1.1, per
