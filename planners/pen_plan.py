@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -353,93 +353,129 @@ def place_strokes(
     OutsideAreaError
         The strokes do not fit inside the writing area at this scale.
     """
+    approach_m = _heights(lift_m, approach_m)
+    uv_strokes = strokes_to_paper(strokes_px, m_per_px=m_per_px, centre_px=centre_px)
+    _check_fits(uv_strokes, area, m_per_px, settings.margin_m)
+    strokes_w, corner_sets = _strokes_in_world(uv_strokes, area, settings)
+    normal = area.normal
+    wp = _Waypoints()
+    _add_approach(wp, start, strokes_w[0][0], approach_m * normal, settings.up_spacing_m)
+    _add_strokes(wp, strokes_w, corner_sets, normal, lift_m, settings.up_spacing_m)
+    points = np.concatenate(wp.pts)
+    wp.breaks.add(0)
+    wp.breaks.add(len(points) - 1)
+    return PenPlan(
+        points=points,
+        pen_down=np.concatenate(wp.down).astype(bool),
+        stroke_id=np.concatenate(wp.sid).astype(int),
+        breaks=np.array(sorted(wp.breaks), int),
+        normal=normal,
+        m_per_px=float(m_per_px),
+        n_strokes=len(strokes_w),
+    )
+
+
+def _heights(lift_m: float, approach_m: float | None) -> float:
+    """The approach height (m) (default ``lift_m``), both checked positive."""
     if not (math.isfinite(lift_m) and lift_m > 0):
         raise InvalidPathError(f"lift height must be positive, got {lift_m!r}")
     approach_m = lift_m if approach_m is None else approach_m
     if not (math.isfinite(approach_m) and approach_m > 0):
         raise InvalidPathError(f"approach height must be positive, got {approach_m!r}")
-    uv_strokes = strokes_to_paper(strokes_px, m_per_px=m_per_px, centre_px=centre_px)
-    right, up, normal = np.asarray(area.right, float), np.asarray(area.up, float), area.normal
-    origin = np.asarray(area.centre, float)
+    return approach_m
 
+
+def _check_fits(uv_strokes: list[np.ndarray], area: WritingArea, m_per_px: float, margin_m: float) -> None:
+    """OutsideAreaError unless every paper point (m, centred) lies ``margin_m`` inside the area."""
     all_uv = np.concatenate(uv_strokes)
     w, h = area.size_m
     extent = all_uv.max(axis=0) - all_uv.min(axis=0)
-    inside = (np.abs(all_uv[:, 0]) <= 0.5 * w - settings.margin_m) & (
-        np.abs(all_uv[:, 1]) <= 0.5 * h - settings.margin_m
-    )
+    inside = (np.abs(all_uv[:, 0]) <= 0.5 * w - margin_m) & (np.abs(all_uv[:, 1]) <= 0.5 * h - margin_m)
     if not np.all(inside):
         raise OutsideAreaError(
             f"the writing ({extent[0] * 1000:.0f} x {extent[1] * 1000:.0f} mm at {m_per_px * 1000:.3f} mm/px) "
             f"does not fit the writing area ({w * 1000:.0f} x {h * 1000:.0f} mm); write it smaller"
         )
 
-    def to_world(uv: np.ndarray) -> np.ndarray:
-        return origin + uv[:, :1] * right + uv[:, 1:2] * up
 
-    pts: list[np.ndarray] = []
-    down: list[np.ndarray] = []
-    sid: list[np.ndarray] = []
-    breaks: set[int] = set()
-    count = 0
-
-    def add(p: np.ndarray, is_down: bool, stroke: int, skip_first: bool = False) -> None:
-        nonlocal count
-        if skip_first:
-            p = p[1:]
-        pts.append(p)
-        down.append(np.full(len(p), is_down))
-        sid.append(np.full(len(p), stroke if is_down else -1))
-        count += len(p)
-
+def _strokes_in_world(
+    uv_strokes: list[np.ndarray], area: WritingArea, settings: PlacementSettings
+) -> tuple[list[np.ndarray], list[list[int]]]:
+    """Each paper stroke resampled every ``spacing_m`` and put in the world frame ((M_i, 3), m),
+    with its corner indices."""
+    right, up = np.asarray(area.right, float), np.asarray(area.up, float)
+    origin = np.asarray(area.centre, float)
     angle = math.radians(settings.corner_angle_deg)
     strokes_w = []
     corner_sets = []
     for uv in uv_strokes:
         r = _resample_stroke(uv, settings.spacing_m)
         corner_sets.append(_corners(r, angle))
-        strokes_w.append(to_world(r))
+        strokes_w.append(origin + r[:, :1] * right + r[:, 1:2] * up)
+    return strokes_w, corner_sets
 
-    first = strokes_w[0][0]
-    above = first + approach_m * normal
+
+@dataclass(eq=False)
+class _Waypoints:
+    """The pen plan under construction: point blocks, their pen flags and stroke ids, the breaks."""
+
+    pts: list[np.ndarray] = field(default_factory=list)
+    down: list[np.ndarray] = field(default_factory=list)
+    sid: list[np.ndarray] = field(default_factory=list)
+    breaks: set[int] = field(default_factory=set)
+    count: int = 0
+
+    def add(self, p: np.ndarray, is_down: bool, stroke: int) -> None:
+        """Append points ``p`` (M, 3)."""
+        self.pts.append(p)
+        self.down.append(np.full(len(p), is_down))
+        self.sid.append(np.full(len(p), stroke if is_down else -1))
+        self.count += len(p)
+
+
+def _add_approach(
+    wp: _Waypoints, start: np.ndarray | None, first: np.ndarray, above: np.ndarray, spacing: float
+) -> None:
+    """From ``start`` (if any) to ``first + above`` over the first stroke's start, then down to it."""
+    top = first + above
     if start is not None:
         start = np.asarray(start, float).reshape(3)
         if not np.all(np.isfinite(start)):
             raise InvalidPathError("start position must be finite")
-        if np.linalg.norm(start - above) > 1e-9:
-            add(_line(start, above, settings.up_spacing_m)[:-1], False, -1)
-    breaks.add(count)  # top of the approach
-    add(_line(above, first, settings.up_spacing_m)[:-1], False, -1)
+        if np.linalg.norm(start - top) > 1e-9:
+            wp.add(_line(start, top, spacing)[:-1], False, -1)
+    wp.breaks.add(wp.count)  # top of the approach
+    wp.add(_line(top, first, spacing)[:-1], False, -1)
+
+
+def _add_strokes(
+    wp: _Waypoints,
+    strokes_w: list[np.ndarray],
+    corner_sets: list[list[int]],
+    normal: np.ndarray,
+    lift_m: float,
+    spacing: float,
+) -> None:
+    """The strokes with their breaks, the pen-up hops between them (``lift_m`` above the paper)
+    and the final lift."""
     for i, stroke in enumerate(strokes_w):
-        breaks.add(count)  # pen down
+        wp.breaks.add(wp.count)  # pen down
         for c in corner_sets[i]:
-            breaks.add(count + c)
-        add(stroke, True, i)
-        breaks.add(count - 1)  # pen up
+            wp.breaks.add(wp.count + c)
+        wp.add(stroke, True, i)
+        wp.breaks.add(wp.count - 1)  # pen up
         end = stroke[-1]
         if i + 1 < len(strokes_w):
             nxt = strokes_w[i + 1][0]
             if np.linalg.norm(nxt - end) < 1e-6:  # lift and come down on the same spot
                 top = end + lift_m * normal
-                add(_line(end, top, settings.up_spacing_m)[1:], False, -1)
-                breaks.add(count - 1)
-                add(_line(top, nxt, settings.up_spacing_m)[1:-1], False, -1)
+                wp.add(_line(end, top, spacing)[1:], False, -1)
+                wp.breaks.add(wp.count - 1)
+                wp.add(_line(top, nxt, spacing)[1:-1], False, -1)
             else:
-                add(_hop(end, nxt, normal, lift_m, settings.up_spacing_m)[1:-1], False, -1)
+                wp.add(_hop(end, nxt, normal, lift_m, spacing)[1:-1], False, -1)
         else:
-            add(_line(end, end + lift_m * normal, settings.up_spacing_m)[1:], False, -1)
-    points = np.concatenate(pts)
-    breaks.add(0)
-    breaks.add(len(points) - 1)
-    return PenPlan(
-        points=points,
-        pen_down=np.concatenate(down).astype(bool),
-        stroke_id=np.concatenate(sid).astype(int),
-        breaks=np.array(sorted(breaks), int),
-        normal=normal,
-        m_per_px=float(m_per_px),
-        n_strokes=len(strokes_w),
-    )
+            wp.add(_line(end, end + lift_m * normal, spacing)[1:], False, -1)
 
 
 def place_on_paper(

@@ -12,6 +12,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TypedDict, Unpack
 
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
@@ -23,7 +24,7 @@ from planners.retime import RetimeSettings, retime
 from planners.trajectory import JointTrajectory, LimitCheck, check_limits, sample_times
 from robots.registry import RobotSpec
 
-__all__ = ["PlannerSettings", "Plan", "Planner", "plan_strokes"]
+__all__ = ["PlannerSettings", "Placement", "Plan", "Planner", "plan_strokes"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,21 @@ class PlannerSettings:
     tip_speed_limit: float | None = None
     check_rate_hz: float = 1000.0
     saturation_threshold: float = 0.95
+
+
+class Placement(TypedDict, total=False):
+    """Where and how large strokes go on the paper (keywords of :meth:`Planner.place`).
+
+    ``m_per_px`` (m per pixel) if given, else the scale that makes the ink ``height_m`` (m)
+    tall (default: the robot's digit height) in an ``image_size_px`` frame (default 40);
+    ``centre_px`` (x, y) is placed at the centre of the writing area (default: the strokes'
+    bounding-box centre).
+    """
+
+    height_m: float | None
+    m_per_px: float | None
+    centre_px: tuple[float, float] | None
+    image_size_px: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,30 +157,24 @@ class Planner:
 
     # ----------------------------------------------------------------------------------------
 
-    def place(
-        self,
-        strokes_px: Sequence[np.ndarray],
-        *,
-        height_m: float | None = None,
-        m_per_px: float | None = None,
-        centre_px: tuple[float, float] | None = None,
-        image_size_px: float = 40.0,
-    ) -> PenPlan:
+    def place(self, strokes_px: Sequence[np.ndarray], **placement: Unpack[Placement]) -> PenPlan:
         """Strokes (pixels, one frame) to a pen plan starting at the home pose's tip.
 
         The scale is ``m_per_px`` if given, else the one that makes the ink ``height_m``
         (default: the robot's digit height) tall.
         """
         spec = self.spec
+        m_per_px = placement.get("m_per_px")
         if m_per_px is None:
+            height_m = placement.get("height_m")
             h = spec.digit_height_m if height_m is None else height_m
-            m_per_px = digit_scale(strokes_px, h, image_size_px)
+            m_per_px = digit_scale(strokes_px, h, placement.get("image_size_px", 40.0))
         lift = spec.lift_m if self.settings.lift_m is None else self.settings.lift_m
         return place_strokes(
             strokes_px,
             area=spec.writing_area,
             m_per_px=m_per_px,
-            centre_px=centre_px,
+            centre_px=placement.get("centre_px"),
             start=spec.home_tip,
             lift_m=lift,
             settings=self.settings.placement,
@@ -174,14 +184,12 @@ class Planner:
         self,
         strokes_px: Sequence[np.ndarray],
         *,
-        height_m: float | None = None,
-        m_per_px: float | None = None,
-        centre_px: tuple[float, float] | None = None,
-        image_size_px: float = 40.0,
         tip_speed_limit: float | None = None,
         jerk_limit: bool | None = None,
+        **placement: Unpack[Placement],
     ) -> Plan:
-        """Plan writing ``strokes_px`` (a list of (M_i, 2) pixel arrays in one frame).
+        """Plan writing ``strokes_px`` (a list of (M_i, 2) pixel arrays in one frame; ``placement``
+        as in :meth:`place`).
 
         Raises
         ------
@@ -191,9 +199,7 @@ class Planner:
             A waypoint out of reach, or limits that cannot be met (exit code 3).
         """
         t0 = time.perf_counter()
-        pen_plan = self.place(
-            strokes_px, height_m=height_m, m_per_px=m_per_px, centre_px=centre_px, image_size_px=image_size_px
-        )
+        pen_plan = self.place(strokes_px, **placement)
         t_place = time.perf_counter() - t0
         return self.plan_pen_plan(pen_plan, tip_speed_limit=tip_speed_limit, jerk_limit=jerk_limit, _t_place=t_place)
 

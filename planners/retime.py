@@ -33,9 +33,7 @@ TOPP-RA solve of each piece is kept for comparison (``JointTrajectory.jerk_free_
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -51,6 +49,15 @@ from planners.jerk import (
     jerk_speed_cap,
     straight_law,
     time_scaled,
+)
+from planners.path_speeds import (
+    TipGain,
+    constant_bound,
+    straight_bounds,
+    time_law,
+    tip_speed_bound,
+    toppra_speeds,
+    trapezoid,
 )
 from planners.trajectory import JointTrajectory, TimedPiece
 from robots.registry import RobotSpec
@@ -102,25 +109,6 @@ class RetimeSettings:
     jerk: JerkSettings = JerkSettings()
 
 
-def _time_law(s: np.ndarray, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Grid times (N,) and constant accelerations (N-1,) of a path-velocity profile."""
-    ds = np.diff(s)
-    den = sd[:-1] + sd[1:]
-    if np.any(den <= 0.0):
-        raise LimitsError("the retimed path stops inside a piece (the limits leave no feasible speed)")
-    t = np.r_[0.0, np.cumsum(2.0 * ds / den)]
-    sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * ds)
-    return t, sdd
-
-
-def _trapezoid(length: float, v: float, a: float) -> tuple[np.ndarray, np.ndarray]:
-    """Time-optimal rest-to-rest profile over ``length``: grid s (N,) and path speeds sd (N,)."""
-    if length * a > v * v:  # reaches the speed limit
-        s1 = 0.5 * v * v / a
-        return np.array([0.0, s1, length - s1, length]), np.array([0.0, v, v, 0.0])
-    return np.array([0.0, 0.5 * length, length]), np.array([0.0, math.sqrt(length * a), 0.0])
-
-
 def _dense_ratio(
     piece: TimedPiece,
     v_max: np.ndarray,
@@ -143,107 +131,6 @@ def _dense_ratio(
     return tl, ratio
 
 
-TipGain = Callable[[np.ndarray, np.ndarray], np.ndarray]
-"""``gain(q (N, n), dq_ds (N, n)) -> (N,)``: pen-tip speed per unit path speed, |J(q) dq/ds|."""
-
-
-_LinearConstraint: Any = toppra.constraint.LinearConstraint
-
-
-class _PathSpeedBound(_LinearConstraint):
-    """TOPP-RA constraint sd <= bound(s) with ``bound`` evaluated at the grid points."""
-
-    def __init__(self, bound: Callable[[np.ndarray], np.ndarray]):
-        super().__init__()
-        self.dof = -1
-        self._bound = bound
-
-    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-        ub = np.asarray(self._bound(np.asarray(gridpoints, float)), float)
-        xbound = np.column_stack([np.zeros(len(ub)), ub * ub])
-        return None, None, None, None, None, None, xbound
-
-
-_CONSTRAINTS: dict[bytes, list] = {}
-
-
-def _constraints(vl: np.ndarray, al: np.ndarray) -> list:
-    """TOPP-RA joint velocity and acceleration constraints (cached: they do not depend on the path)."""
-    key = np.r_[vl, al].tobytes()
-    found = _CONSTRAINTS.get(key)
-    if found is None:
-        found = [
-            toppra.constraint.JointVelocityConstraint(np.column_stack([-vl, vl])),
-            toppra.constraint.JointAccelerationConstraint(
-                np.column_stack([-al, al]), discretization_scheme=toppra.constraint.DiscretizationType.Interpolation
-            ),
-        ]
-        if len(_CONSTRAINTS) > 64:
-            _CONSTRAINTS.clear()
-        _CONSTRAINTS[key] = found
-    return found
-
-
-def _constant_bound(cap: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-    """A speed bound ``bound(s) -> cap`` that ignores ``s`` (``cap`` given at the grid points)."""
-
-    def bound(s: np.ndarray) -> np.ndarray:
-        return cap
-
-    return bound
-
-
-def _toppra_speeds(
-    tp,
-    grid: np.ndarray,
-    vl: np.ndarray,
-    al: np.ndarray,
-    n_waypoints: int,
-    speed_bound: Callable[[np.ndarray], np.ndarray] | None = None,
-) -> np.ndarray:
-    """TOPP-RA's time-optimal path speeds (N,) on ``grid`` from rest to rest (``speed_bound``:
-    an extra bound on the path speed at the grid points)."""
-    constraints = _constraints(vl, al)
-    if speed_bound is not None:
-        constraints = constraints + [_PathSpeedBound(speed_bound)]
-    inst = toppra.algorithm.TOPPRA(
-        constraints, tp, gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel"
-    )
-    _, sd, _ = inst.compute_parameterization(0.0, 0.0)
-    if sd is None or not np.all(np.isfinite(sd)):
-        raise LimitsError(
-            f"TOPP-RA found no time parameterisation within the joint limits for a piece of {n_waypoints} waypoints"
-        )
-    sd = np.maximum(np.asarray(sd, float), 0.0)
-    sd[0] = sd[-1] = 0.0
-    return sd
-
-
-def _straight_bounds(
-    q: np.ndarray,
-    s: np.ndarray,
-    v_max: np.ndarray,
-    a_max: np.ndarray,
-    tip_speed_limit: float | None,
-    tip_gain: TipGain | None,
-) -> tuple[float, float, np.ndarray]:
-    """Path speed and acceleration limits of a straight joint move, and its dq/ds (n,)."""
-    dq_ds = (q[1] - q[0]) / (s[1] - s[0])
-    d = np.abs(dq_ds)
-    with np.errstate(divide="ignore"):
-        v_s = float(np.min(np.where(d > 0, v_max / d, np.inf)))
-        a_s = float(np.min(np.where(d > 0, a_max / d, np.inf)))
-    if tip_speed_limit is not None:
-        gain = 1.0
-        if tip_gain is not None:
-            w = np.linspace(0.0, 1.0, 9)[:, None]
-            gain = float(np.max(tip_gain(q[0] + w * (q[1] - q[0]), np.repeat(dq_ds[None, :], 9, axis=0))))
-        v_s = min(v_s, tip_speed_limit / max(gain, 1e-12))
-    if not (math.isfinite(v_s) and math.isfinite(a_s)):
-        raise LimitsError("a straight piece has no joint motion to time")
-    return v_s, a_s, dq_ds
-
-
 def _straight_piece(
     q: np.ndarray,
     s: np.ndarray,
@@ -256,10 +143,10 @@ def _straight_piece(
     tip_gain: TipGain | None,
 ) -> TimedPiece:
     """A straight joint-space move with the exact time-optimal rest-to-rest profile."""
-    v_s, a_s, _ = _straight_bounds(q, s, v_max, a_max, tip_speed_limit, tip_gain)
-    grid, sd = _trapezoid(float(s[1] - s[0]), v_s, a_s)
+    v_s, a_s, _ = straight_bounds(q, s, v_max, a_max, tip_speed_limit, tip_gain)
+    grid, sd = trapezoid(float(s[1] - s[0]), v_s, a_s)
     grid = grid + s[0]
-    t, sdd = _time_law(grid, sd)
+    t, sdd = time_law(grid, sd)
     return TimedPiece(t0=t0, t=t, s=grid, sd=sd, sdd=sdd, path=path, pen_down=pen_down)
 
 
@@ -322,17 +209,6 @@ def retime_piece(
     )[0]
 
 
-def _speed_bound(
-    path: CubicSpline, tip_speed_limit: float | None, tip_gain: TipGain | None
-) -> Callable[[np.ndarray], np.ndarray] | None:
-    """The tip speed limit as a bound on the path speed (None without a limit)."""
-    if tip_speed_limit is None:
-        return None
-    if tip_gain is None:
-        return lambda ss: np.full(len(ss), float(tip_speed_limit))
-    return lambda ss: tip_speed_limit / np.maximum(tip_gain(path(ss), path(ss, 1)), 1e-12)
-
-
 def _retime_piece(
     q,
     s,
@@ -365,13 +241,13 @@ def _retime_piece(
     frac = np.linspace(0.0, 1.0, m + 1)[:-1]
     grid = np.r_[(s[:-1, None] + np.diff(s)[:, None] * frac[None, :]).ravel(), s[-1]]
     tp = toppra.SplineInterpolator(s, q)
-    speed_bound = _speed_bound(path, tip_speed_limit, tip_gain)
+    speed_bound = tip_speed_bound(path, tip_speed_limit, tip_gain)
     scale = 1.0
     piece = None
     for it in range(settings.max_refine + settings.max_rescale + 1):
         bound = None if speed_bound is None else (lambda ss, f=speed_bound, k=scale: k * f(ss))
-        sd = _toppra_speeds(tp, grid, v_max * scale, a_max * scale, len(s), bound)
-        t, sdd = _time_law(grid, sd)
+        sd = toppra_speeds(tp, grid, v_max * scale, a_max * scale, len(s), bound)
+        t, sdd = time_law(grid, sd)
         piece = TimedPiece(t0=t0, t=t, s=grid, sd=sd, sdd=sdd, path=path, pen_down=pen_down)
         if j_max is not None and not settings.jerk.refine_free:
             break  # the jerk-limited piece is checked (and corrected) on its own
@@ -525,8 +401,8 @@ def _curve_jerk_piece(
         cap = np.minimum(cap, speed_bound(grid))
     sd = free.sd
     if np.any(sd > cap):
-        sd = _toppra_speeds(tp, grid, v_max, a_max, len(path.x), _constant_bound(cap))
-    t, sdd = _time_law(grid, sd)
+        sd = toppra_speeds(tp, grid, v_max, a_max, len(path.x), constant_bound(cap))
+    t, sdd = time_law(grid, sd)
     w = js.width_factor * filter_width(path, grid, sdd, j_max)
     _refuse_long(t[-1] + w, free, js)
     best: tuple[float, CubicLaw, _Check] | None = None
@@ -620,8 +496,8 @@ def _local_slowdown(
         cap = np.minimum(cap, _lowered_cap(grid, sd, check, w))
         if check.law_dominated and check.rj > js.target_ratio:
             w *= check.rj  # a jerk excess of the q' sddd term: a wider window (as in the first widening)
-        sd = _toppra_speeds(tp, grid, v_max, a_max, len(path.x), _constant_bound(cap))
-        t, sdd = _time_law(grid, sd)
+        sd = toppra_speeds(tp, grid, v_max, a_max, len(path.x), constant_bound(cap))
+        t, sdd = time_law(grid, sd)
         law = filter_law(t, grid, sd, sdd, w)
         cost, check = _cost(law, path, free, v_max, a_max, j_max, js.check_rate_hz, tip_speed_limit, tip_gain, js)
         if cost < best[0]:
@@ -642,10 +518,10 @@ def _straight_jerk_piece(
 ) -> TimedPiece:
     """The jerk-limited (double-S) form of a straight joint move."""
     length = float(s[1] - s[0])
-    v_s, a_s, dq_ds = _straight_bounds(q, s, v_max, a_max, tip_speed_limit, tip_gain)
+    v_s, a_s, dq_ds = straight_bounds(q, s, v_max, a_max, tip_speed_limit, tip_gain)
     grid, sd, w = straight_law(length, v_s, a_s, float(np.max(np.abs(dq_ds) / j_max)))
     grid = grid + s[0]
-    t, sdd = _time_law(grid, sd)
+    t, sdd = time_law(grid, sd)
     _refuse_long(t[-1] + w, free, settings.jerk)
     law = filter_law(t, grid, sd, sdd, w)
     piece = _law_piece(law, free.path, free.pen_down, free.t0)

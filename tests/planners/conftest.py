@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from planners.demo_paths import random_stroke
+from planners.ik import JointPath
 from planners.pen_plan import PenPlan, digit_scale
 from planners.planner import Planner
-from robots.registry import get_robot, robot_names
+from robots.registry import RobotSpec, get_robot, robot_names
 
 _PLANNERS: dict[str, Planner] = {}
 
@@ -53,3 +54,39 @@ def random_pen_plan(planner: Planner, rng: np.random.Generator) -> PenPlan:
     du, dv = rng.uniform(-room, room)
     centre = 0.5 * (lo + hi) - np.array([du / m, -dv / m])  # shifts the ink by (du, dv) on the paper
     return planner.place(strokes, m_per_px=m, centre_px=(float(centre[0]), float(centre[1])))
+
+
+def joint_path_of(spec: RobotSpec, q, points=None, pen_down=None, breaks=None) -> JointPath:
+    """A joint path of waypoints ``q`` (K, n) (rad) with tip points (K, 3) (m; default zeros), pen
+    flags (default up) and breaks (default the ends), exact IK (zero errors)."""
+    q = np.asarray(q, float)
+    k = len(q)
+    return JointPath(
+        q=q,
+        points=np.zeros((k, 3)) if points is None else np.asarray(points, float),
+        pen_down=np.zeros(k, bool) if pen_down is None else np.asarray(pen_down, bool),
+        breaks=np.array([0, k - 1] if breaks is None else breaks),
+        normal=np.array([0.0, 0.0, 1.0]),
+        tip_error_m=np.zeros(k),
+        axis_error_rad=np.zeros(k),
+        n_fallback=0,
+        joint_names=spec.joint_names,
+    )
+
+
+@pytest.fixture
+def make_joint_path():
+    """``make_joint_path(spec, q, points=None, pen_down=None, breaks=None) -> JointPath``."""
+    return joint_path_of
+
+
+@pytest.fixture
+def tiny_moves() -> tuple[RobotSpec, JointPath]:
+    """A UR5e path of repeated waypoints, a piece that does not move at all and a 1 um step
+    (breaks 0, 2, 3, 5): one piece to time."""
+    spec = get_robot("ur5e")
+    q0 = spec.q_home
+    p0 = np.array([0.55, 0.0, 0.001])
+    q = np.array([q0, q0, q0, q0 + 1e-6, q0 + 1e-6, q0 + 1e-6])
+    pts = np.array([p0, p0, p0, p0 + [1e-6, 0, 0], p0 + [1e-6, 0, 0], p0 + [1e-6, 0, 0]])
+    return spec, joint_path_of(spec, q, pts, breaks=[0, 2, 3, 5])

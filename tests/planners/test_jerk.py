@@ -11,29 +11,12 @@ import pytest
 from scipy.integrate import quad
 
 from planners.errors import LimitsError
-from planners.ik import JointPath
 from planners.jerk import JerkSettings, filter_law, straight_law, time_scaled
 from planners.retime import RetimeSettings, retime
 from planners.trajectory import TimedPiece, check_limits
 from robots.registry import get_robot
 
 FREE = RetimeSettings(jerk_limit=False)
-
-
-def _joint_path(spec, q, points=None, breaks=None) -> JointPath:
-    q = np.asarray(q, float)
-    k = len(q)
-    return JointPath(
-        q=q,
-        points=np.zeros((k, 3)) if points is None else np.asarray(points, float),
-        pen_down=np.zeros(k, bool),
-        breaks=np.array([0, k - 1] if breaks is None else breaks),
-        normal=np.array([0.0, 0.0, 1.0]),
-        tip_error_m=np.zeros(k),
-        axis_error_rad=np.zeros(k),
-        n_fallback=0,
-        joint_names=spec.joint_names,
-    )
 
 
 def _random_law(rng):
@@ -144,7 +127,7 @@ def test_pen_tip_passes_the_planned_points(planner_for, make_random_plan):
     assert np.linalg.norm(tip - plan.pen_plan.points, axis=1).max() < 1e-6
 
 
-def test_straight_hop_is_a_double_s_close_to_ruckig():
+def test_straight_hop_is_a_double_s_close_to_ruckig(make_joint_path):
     """A two-waypoint move: the filtered trapezoid against Ruckig's exact time-optimal jerk-limited
     rest-to-rest profile of the same scalar path (state to state, no waypoints, offline)."""
     ruckig = pytest.importorskip("ruckig")
@@ -152,7 +135,7 @@ def test_straight_hop_is_a_double_s_close_to_ruckig():
     q0 = spec.q_home
     for delta in (3e-4, 1e-2, 0.5):
         dq = delta * np.array([1.0, -0.5, 0.2, 0.0, 0.3, 0.0, 0.1])
-        traj = retime(_joint_path(spec, [q0, q0 + dq], points=[[0, 0, 0], [0.01, 0, 0]]), spec)
+        traj = retime(make_joint_path(spec, [q0, q0 + dq], points=[[0, 0, 0], [0.01, 0, 0]]), spec)
         _check_jerk_limited(traj, spec, rate=20000.0)
         d = np.abs(dq)
         m = d > 0
@@ -166,22 +149,20 @@ def test_straight_hop_is_a_double_s_close_to_ruckig():
         assert out.duration <= traj.duration * (1 + 1e-9) <= 1.35 * out.duration
 
 
-def test_degenerate_pieces():
-    spec = get_robot("ur5e")
-    q0 = spec.q_home
-    p0 = np.array([0.55, 0.0, 0.001])
-    # Repeated waypoints, a piece that does not move, a 1 um step, one joint alone.
-    q = np.array([q0, q0, q0, q0 + 1e-6, q0 + 1e-6, q0 + 1e-6])
-    pts = np.array([p0, p0, p0, p0 + [1e-6, 0, 0], p0 + [1e-6, 0, 0], p0 + [1e-6, 0, 0]])
-    traj = retime(_joint_path(spec, q, pts, breaks=[0, 2, 3, 5]), spec)
+def test_degenerate_pieces(make_joint_path, tiny_moves):
+    spec, path = tiny_moves  # repeated waypoints, a piece that does not move, a 1 um step
+    traj = retime(path, spec)
     assert len(traj.pieces) == 1 and 0.0 < traj.duration < 0.02
     _check_jerk_limited(traj, spec, rate=100000.0)
-    np.testing.assert_allclose(traj.sample([traj.duration])[0][0], q[-1])
+    np.testing.assert_allclose(traj.sample([traj.duration])[0][0], path.q[-1])
+    q0 = spec.q_home
+    p0 = np.array([0.55, 0.0, 0.001])
+    # One joint alone.
     one = q0 + np.outer(np.linspace(0, 1, 7) ** 2, np.r_[0.3, np.zeros(5)])
-    traj = retime(_joint_path(spec, one, np.outer(np.linspace(0, 1, 7) ** 2, [0.05, 0, 0]) + p0), spec)
+    traj = retime(make_joint_path(spec, one, np.outer(np.linspace(0, 1, 7) ** 2, [0.05, 0, 0]) + p0), spec)
     _check_jerk_limited(traj, spec, rate=5000.0)
     assert np.all(traj.sample(np.linspace(0, traj.duration, 50))[1][:, 1:] == 0.0)
-    still = retime(_joint_path(spec, [q0, q0, q0], [p0, p0, p0]), spec)
+    still = retime(make_joint_path(spec, [q0, q0, q0], [p0, p0, p0]), spec)
     assert still.duration == 0.0 and not still.pieces and not still.jerk_limited
 
 
@@ -202,12 +183,12 @@ def test_straight_law_picks_the_shortest_filtered_trapezoid():
 
 
 @pytest.mark.parametrize("j", [1e-3, 1e-2])
-def test_jerk_limits_that_cannot_be_met_are_a_limits_error(j):
+def test_jerk_limits_that_cannot_be_met_are_a_limits_error(make_joint_path, j):
     spec = get_robot("iiwa")
     slow = dataclasses.replace(spec, j_max=np.full(spec.dof, j))
     q = spec.q_home + np.outer(np.linspace(0, 1, 9), np.r_[0.3, 0.2, np.zeros(5)])
     with pytest.raises(LimitsError) as err:
-        retime(_joint_path(slow, q, np.outer(np.linspace(0, 1, 9), [0.05, 0, 0])), slow)
+        retime(make_joint_path(slow, q, np.outer(np.linspace(0, 1, 9), [0.05, 0, 0])), slow)
     assert err.value.exit_code == 3 and "jerk" in str(err.value)
 
 

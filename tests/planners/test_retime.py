@@ -13,29 +13,11 @@ import pytest
 import toppra.algorithm
 
 from planners.errors import InvalidPathError, LimitsError
-from planners.ik import JointPath
 from planners.retime import RetimeSettings, retime
 from planners.trajectory import check_limits, sample_times
 from robots.registry import get_robot
 
 FREE = RetimeSettings(jerk_limit=False)
-
-
-def _joint_path(spec, q, points=None, pen_down=None, breaks=None) -> JointPath:
-    q = np.asarray(q, float)
-    k = len(q)
-    pts = np.zeros((k, 3)) if points is None else np.asarray(points, float)
-    return JointPath(
-        q=q,
-        points=pts,
-        pen_down=np.zeros(k, bool) if pen_down is None else np.asarray(pen_down, bool),
-        breaks=np.array([0, k - 1] if breaks is None else breaks),
-        normal=np.array([0.0, 0.0, 1.0]),
-        tip_error_m=np.zeros(k),
-        axis_error_rad=np.zeros(k),
-        n_fallback=0,
-        joint_names=spec.joint_names,
-    )
 
 
 @pytest.mark.parametrize("seed", [11, 12])
@@ -88,12 +70,12 @@ def test_trajectory_passes_the_waypoints_and_rests_between_pieces(planner_for, m
     np.testing.assert_array_equal(traj.pen_down(mid), seg_down)
 
 
-def test_straight_two_waypoint_move_is_the_exact_time_optimal_profile():
+def test_straight_two_waypoint_move_is_the_exact_time_optimal_profile(make_joint_path):
     spec = get_robot("iiwa")
     q0 = spec.q_home
     for delta in (1e-3, 0.05, 1.0):  # triangle, triangle, trapezoid
         q1 = q0 + delta * np.array([1.0, -0.5, 0.2, 0.0, 0.3, 0.0, 0.1])
-        traj = retime(_joint_path(spec, [q0, q1], points=[[0, 0, 0], [0.01, 0, 0]]), spec, settings=FREE)
+        traj = retime(make_joint_path(spec, [q0, q1], points=[[0, 0, 0], [0.01, 0, 0]]), spec, settings=FREE)
         d = np.abs(q1 - q0)
         v = np.min(spec.v_max[d > 0] / d[d > 0])  # fraction of the move per second
         a = np.min(spec.a_max[d > 0] / d[d > 0])
@@ -103,21 +85,17 @@ def test_straight_two_waypoint_move_is_the_exact_time_optimal_profile():
         assert max(lc.max_velocity_ratio, lc.max_acceleration_ratio) == pytest.approx(1.0, abs=1e-3)
 
 
-def test_zero_length_and_tiny_moves():
-    spec = get_robot("ur5e")
-    q0 = spec.q_home
-    p0 = np.array([0.55, 0.0, 0.001])
-    # Repeated waypoints, a piece that does not move at all, and a 1 um step.
-    q = np.array([q0, q0, q0, q0 + 1e-6, q0 + 1e-6, q0 + 1e-6])
-    pts = np.array([p0, p0, p0, p0 + [1e-6, 0, 0], p0 + [1e-6, 0, 0], p0 + [1e-6, 0, 0]])
-    traj = retime(_joint_path(spec, q, pts, breaks=[0, 2, 3, 5]), spec, settings=FREE)
+def test_zero_length_and_tiny_moves(make_joint_path, tiny_moves):
+    spec, path = tiny_moves  # repeated waypoints, a piece that does not move at all, a 1 um step
+    q, q0, p0 = path.q, spec.q_home, path.points[0]
+    traj = retime(path, spec, settings=FREE)
     assert len(traj.pieces) == 1
     assert 0.0 < traj.duration < 0.01
     lc = check_limits(traj, spec, rate_hz=100000)
     assert lc.max_velocity_ratio <= 1.0 + 1e-9 and lc.max_acceleration_ratio <= 1.0 + 1e-9
     np.testing.assert_allclose(traj.sample([traj.duration])[0][0], q[-1])
     # Nothing moves: an empty trajectory that holds the pose.
-    still = retime(_joint_path(spec, [q0, q0, q0], [p0, p0, p0]), spec)
+    still = retime(make_joint_path(spec, [q0, q0, q0], [p0, p0, p0]), spec)
     assert still.duration == 0.0 and not still.pieces
     qs, qds, _ = still.sample(np.linspace(0, 1, 5))
     np.testing.assert_allclose(qs, np.tile(q0, (5, 1)))
@@ -155,13 +133,13 @@ def test_toppra_failure_is_a_limits_error(monkeypatch, planner_for):
 
 
 @pytest.mark.parametrize("v", [0.0, -1.0, float("nan")])
-def test_bad_tip_speed_limit(v):
+def test_bad_tip_speed_limit(make_joint_path, v):
     spec = get_robot("iiwa")
     with pytest.raises(InvalidPathError):
-        retime(_joint_path(spec, [spec.q_home, spec.q_home + 0.1]), spec, tip_speed_limit=v)
+        retime(make_joint_path(spec, [spec.q_home, spec.q_home + 0.1]), spec, tip_speed_limit=v)
 
 
-def test_bad_breaks():
+def test_bad_breaks(make_joint_path):
     spec = get_robot("iiwa")
     with pytest.raises(InvalidPathError):
-        retime(_joint_path(spec, [spec.q_home, spec.q_home + 0.1]), spec, breaks=np.array([0, 5]))
+        retime(make_joint_path(spec, [spec.q_home, spec.q_home + 0.1]), spec, breaks=np.array([0, 5]))
