@@ -27,24 +27,10 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from examples.make_examples import number_page  # noqa: E402
 from handwriting.pipeline import Pipeline, RunConfig, run  # noqa: E402
-
-
-def person_digit(digit: int) -> np.ndarray:
-    """The end-to-end tests' page with ``digit`` written on it (uint8 grey)."""
-    rng = np.random.default_rng(100 + digit)
-    img, _ = number_page(
-        [digit],
-        7000 + digit,
-        height_px=float(rng.uniform(250, 450)),
-        angles=[float(rng.uniform(-5.0, 5.0))],
-        hand="human",
-    )
-    return img
+from tests.handwriting.test_pipeline import person_digit  # noqa: E402  (the end-to-end tests' page)
 
 
 def _digits(text: str) -> list[int]:
@@ -96,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
             got = []
             for d in _digits(args.digits):
                 f = tmp / f"digit{d}.png"
-                Image.fromarray(person_digit(d)).save(f)
+                Image.fromarray(person_digit(d)[0]).save(f)
                 cfg = RunConfig(
                     f,
                     robot=robot,

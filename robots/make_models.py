@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from robots.registry import UR5E_JOINT_NAMES
+
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 
 Vec3 = tuple[float, float, float]
@@ -316,14 +318,7 @@ def ur5e() -> Robot:
     d = [0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996]
     a = [0.0, -0.425, -0.3922, 0.0, 0.0, 0.0]
     alpha = [math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0]
-    names = [
-        "shoulder_pan_joint",
-        "shoulder_lift_joint",
-        "elbow_joint",
-        "wrist_1_joint",
-        "wrist_2_joint",
-        "wrist_3_joint",
-    ]
+    names = list(UR5E_JOINT_NAMES)
     link_names = [
         "base_link",
         "shoulder_link",

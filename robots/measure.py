@@ -1,6 +1,6 @@
 """Measures of a simulated writing run: tracking, tip and ink errors, contact, torques.
 
-Pure array functions of a :class:`robots.simulate.SimResult` (split out of
+Pure array functions of a :class:`robots.sim_result.SimResult` (split out of
 ``robots/simulate.py``, which re-exports them): :func:`measure` gives a :class:`TrackingReport`;
 :func:`runs`, :func:`paper_coordinates`, :func:`resample_polyline` and
 :func:`dtw_mean_distance` are the helpers it is made of. Units: m and rad in, mm in the report
@@ -19,7 +19,7 @@ from common.polyline import resample_spacing as resample_polyline
 from robots.registry import RobotSpec, WritingArea
 
 if TYPE_CHECKING:  # pragma: no cover - types only
-    from robots.simulate import SimResult
+    from robots.sim_result import SimResult
 
 __all__ = [
     "TrackingReport",

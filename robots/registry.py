@@ -40,6 +40,16 @@ __all__ = [
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 
+UR5E_JOINT_NAMES = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+"""The UR5e's joints, base to flange (UR's names; ``robots/make_models.py`` writes them into the URDF)."""
+
 
 def _frozen(values, n: int | None = None, name: str = "array") -> np.ndarray:
     a = np.array(values, dtype=float)
@@ -335,14 +345,7 @@ def _ur5e() -> RobotSpec:
         urdf=MODELS_DIR / "ur5e.urdf",
         base_link="base_link",
         flange_frame="tool0",
-        joint_names=(
-            "shoulder_pan_joint",
-            "shoulder_lift_joint",
-            "elbow_joint",
-            "wrist_1_joint",
-            "wrist_2_joint",
-            "wrist_3_joint",
-        ),
+        joint_names=UR5E_JOINT_NAMES,
         q_lower=np.array([-2 * math.pi] * 6),
         q_upper=np.array([2 * math.pi] * 6),
         v_max=np.array([math.pi] * 6),

@@ -24,7 +24,7 @@ pen (they do not know the holder).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from pydrake.geometry import (
@@ -123,13 +123,8 @@ class PenHolder:
     slider_mass_kg: float = 0.008
 
     def to_dict(self) -> dict:
-        return {
-            "stiffness_n_per_m": self.stiffness_n_per_m,
-            "preload_n": self.preload_n,
-            "damping_n_s_per_m": self.damping_n_s_per_m,
-            "travel_m": self.travel_m,
-            "slider_mass_kg": self.slider_mass_kg,
-        }
+        """The holder's figures by field name (the report's ``pen_holder``)."""
+        return asdict(self)
 
 
 @dataclass
@@ -325,6 +320,34 @@ def _filter_collisions(
     scene_graph.collision_filter_manager().Apply(decl)
 
 
+def _add_arm(
+    spec: RobotSpec, time_step: float, builder: DiagramBuilder | None, with_scene_graph: bool
+) -> tuple[DiagramBuilder | None, MultibodyPlant, SceneGraph | None, ModelInstanceIndex]:
+    """A plant (in ``builder`` with a scene graph, or bare) holding the arm's URDF, its base
+    welded at the registry's pose; returns the builder, plant, scene graph and arm instance."""
+    if with_scene_graph:
+        builder = builder or DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
+        parser = Parser(plant, scene_graph)
+    else:
+        if builder is not None:
+            raise ValueError("a bare plant (with_scene_graph=False) is not added to a builder")
+        plant, scene_graph = MultibodyPlant(time_step), None
+        parser = Parser(plant)
+    parser.SetAutoRenaming(True)
+    arm = parser.AddModels(str(spec.urdf))[0]
+    X_WB = RigidTransform(RollPitchYaw(*spec.base_rpy), np.asarray(spec.base_xyz, float))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(spec.base_link, arm), X_WB)
+    return builder, plant, scene_graph, arm
+
+
+def _check_joint_names(plant: MultibodyPlant, arm: ModelInstanceIndex, spec: RobotSpec) -> None:
+    """RuntimeError unless the arm's one-dof joints are the registry's, in its order."""
+    names = [plant.get_joint(j).name() for j in plant.GetJointIndices(arm) if plant.get_joint(j).num_positions() == 1]
+    if tuple(names) != tuple(spec.joint_names):
+        raise RuntimeError(f"{spec.name}: URDF joints {names} differ from the registry's {list(spec.joint_names)}")
+
+
 def build_scene(
     spec: RobotSpec,
     *,
@@ -370,19 +393,7 @@ def build_scene(
     Scene
     """
     contact = contact or ContactSettings()
-    if with_scene_graph:
-        builder = builder or DiagramBuilder()
-        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-        parser = Parser(plant, scene_graph)
-    else:
-        if builder is not None:
-            raise ValueError("a bare plant (with_scene_graph=False) is not added to a builder")
-        plant, scene_graph = MultibodyPlant(time_step), None
-        parser = Parser(plant)
-    parser.SetAutoRenaming(True)
-    arm = parser.AddModels(str(spec.urdf))[0]
-    X_WB = RigidTransform(RollPitchYaw(*spec.base_rpy), np.asarray(spec.base_xyz, float))
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(spec.base_link, arm), X_WB)
+    builder, plant, scene_graph, arm = _add_arm(spec, time_step, builder, with_scene_graph)
     flange = plant.GetFrameByName(spec.flange_frame, arm)
     pen_body, tip_frame, tip_geometry, held = _add_pen(
         plant, spec, arm, flange, contact if with_contact else None, pen_mass_kg, holder
@@ -396,9 +407,7 @@ def build_scene(
     plant.set_contact_model(ContactModel.kPoint)
     if finalize:
         plant.Finalize()
-    names = [plant.get_joint(j).name() for j in plant.GetJointIndices(arm) if plant.get_joint(j).num_positions() == 1]
-    if tuple(names) != tuple(spec.joint_names):
-        raise RuntimeError(f"{spec.name}: URDF joints {names} differ from the registry's {list(spec.joint_names)}")
+    _check_joint_names(plant, arm, spec)
     return Scene(
         spec=spec,
         builder=builder,
