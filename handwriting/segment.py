@@ -25,17 +25,10 @@ import numpy as np
 from scipy.ndimage import find_objects
 
 from handwriting.errors import NoDigitsError
-from handwriting.images import (
-    DEFAULT_SETTINGS,
-    ImageSource,
-    Preprocessed,
-    PreprocessSettings,
-    _decode,
-    _find_ink,
-    _Ink,
-    _render,
-    _to_grey,
-)
+from handwriting.image_files import decode, to_grey
+from handwriting.image_settings import DEFAULT_SETTINGS, ImageSource, Preprocessed, PreprocessSettings
+from handwriting.images import render
+from handwriting.ink import Ink, find_ink
 
 __all__ = ["NumberSettings", "DEFAULT_NUMBER", "Digits", "preprocess_digits"]
 
@@ -126,7 +119,7 @@ class NumberSettings:
 DEFAULT_NUMBER = NumberSettings()
 
 
-def _column_groups(ink: _Ink, min_overlap: float) -> list[np.ndarray]:
+def _column_groups(ink: Ink, min_overlap: float) -> list[np.ndarray]:
     """The kept ink components grouped by their column ranges, left to right.
 
     Components whose column ranges overlap by at least ``min_overlap`` of the narrower range
@@ -156,14 +149,14 @@ def _column_groups(ink: _Ink, min_overlap: float) -> list[np.ndarray]:
     return luts
 
 
-def _lut(ink: _Ink) -> np.ndarray:
+def _lut(ink: Ink) -> np.ndarray:
     """A copy of ``ink``'s component look-up table (bool (n,); every component when it has none)."""
     if ink.keep_lut is None:
         return np.ones(int(ink.labels.max()) + 1, dtype=bool)
     return ink.keep_lut.copy()
 
 
-def _typical(pieces: list[_Ink], ns: NumberSettings) -> tuple[float, float]:
+def _typical(pieces: list[Ink], ns: NumberSettings) -> tuple[float, float]:
     """Typical digit height H and width W (work px) of the pieces (see :class:`NumberSettings`)."""
     hs = np.array([p.bbox[3] - p.bbox[1] for p in pieces], float)
     ws = np.array([p.bbox[2] - p.bbox[0] for p in pieces], float)
@@ -172,7 +165,7 @@ def _typical(pieces: list[_Ink], ns: NumberSettings) -> tuple[float, float]:
     return H, max(float(np.median(ws[tall])), ns.min_width * H)
 
 
-def _merge_fragments(ink: _Ink, pieces: list[_Ink], ns: NumberSettings) -> list[_Ink]:
+def _merge_fragments(ink: Ink, pieces: list[Ink], ns: NumberSettings) -> list[Ink]:
     """Join fragments to the digit they broke off from; drop fragments far from every digit."""
     H, _ = _typical(pieces, ns)
     small = [p.bbox[3] - p.bbox[1] < ns.fragment_height * H for p in pieces]
@@ -253,7 +246,7 @@ def _min_cut(mask: np.ndarray, source: np.ndarray, sink: np.ndarray) -> tuple[in
     return int(res.flow_value), side
 
 
-def _split(piece: _Ink, k: int, height: float, ns: NumberSettings) -> list[_Ink] | None:
+def _split(piece: Ink, k: int, height: float, ns: NumberSettings) -> list[Ink] | None:
     """Cut a piece that holds ``k`` touching digits apart, or None when it does not come apart.
 
     Digits are cut off from the left, one at a time: the ink in the left half of the expected
@@ -263,7 +256,7 @@ def _split(piece: _Ink, k: int, height: float, ns: NumberSettings) -> list[_Ink]
     through one stroke), and every part must be at least ``min_part_height`` and
     ``min_part_width`` of the typical digit ``height``.
     """
-    parts: list[_Ink] = []
+    parts: list[Ink] = []
     rest = piece
     hh, ww = piece.labels.shape
     region = np.ones((hh, ww), bool) if piece.region is None else piece.region
@@ -295,14 +288,14 @@ def _split(piece: _Ink, k: int, height: float, ns: NumberSettings) -> list[_Ink]
     return parts
 
 
-def _paper_level(grey: np.ndarray, ink: _Ink) -> float:
+def _paper_level(grey: np.ndarray, ink: Ink) -> float:
     """Median grey level of the page away from the ink."""
     h, w = grey.shape
     near = cv2.dilate(ink.keep(0, h, 0, w).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
     return float(np.median(grey[~near])) if (~near).any() else float(np.median(grey))
 
 
-def _not_a_digit(p: _Ink, ns: NumberSettings, grey: np.ndarray, paper: Callable[[], float]) -> str | None:
+def _not_a_digit(p: Ink, ns: NumberSettings, grey: np.ndarray, paper: Callable[[], float]) -> str | None:
     """Why a piece of ink is not digit-like, or None when it may be a digit.
 
     ``grey`` is the work image (the ink's pixels), ``paper()`` its paper level.
@@ -342,13 +335,11 @@ def _not_a_digit(p: _Ink, ns: NumberSettings, grey: np.ndarray, paper: Callable[
     return None
 
 
-def _find_digits(
-    ink: _Ink, grey: np.ndarray, ns: NumberSettings, name: str, max_digits: int, scale: float
-) -> list[_Ink]:
+def _find_digits(ink: Ink, grey: np.ndarray, ns: NumberSettings, name: str, max_digits: int, scale: float) -> list[Ink]:
     """The digits of the ink (found on the work image ``grey``), left to right (see
     :func:`preprocess_digits`); ``scale``: input image pixels per work pixel (for messages)."""
 
-    def where(p: _Ink) -> str:
+    def where(p: Ink) -> str:
         return f"the ink at x = {p.bbox[0] * scale:.0f}-{p.bbox[2] * scale:.0f} px"
 
     luts = _column_groups(ink, ns.min_overlap)
@@ -372,7 +363,7 @@ def _find_digits(
         if why in ("a solid blob", "a straight line that is not upright"):
             raise NoDigitsError(f"image {name} holds nothing digit-like: {where(p)} is {why}")
     H, _ = _typical(pieces, ns)
-    out: list[_Ink] = []
+    out: list[Ink] = []
     for i, p in enumerate(pieces):
         pw, ph = p.bbox[2] - p.bbox[0], p.bbox[3] - p.bbox[1]
         if len(pieces) > 1:
@@ -393,7 +384,7 @@ def _find_digits(
     return out
 
 
-def _row_lines(ink: _Ink, ns: NumberSettings, max_pieces: int) -> list[np.ndarray]:
+def _row_lines(ink: Ink, ns: NumberSettings, max_pieces: int) -> list[np.ndarray]:
     """The kept ink components grouped into lines of writing, top to bottom.
 
     The digit-sized components (at least ``fragment_height`` of the tallest's height) whose row
@@ -502,11 +493,11 @@ def preprocess_digits(
     """
     s = settings or DEFAULT_SETTINGS
     ns = number or DEFAULT_NUMBER
-    dec = _decode(image, s, s.work_size)
-    grey, work_to_input = _to_grey(dec, s, s.work_size)
-    ink = _find_ink(grey, s, dec.name)
+    dec = decode(image, s, s.work_size)
+    grey, work_to_input = to_grey(dec, s, s.work_size)
+    ink = find_ink(grey, s, dec.name)
     scale = float(np.sqrt(abs(np.linalg.det(work_to_input[:2, :2]))))
-    found: list[_Ink] = []
+    found: list[Ink] = []
     lines: list[int] = []
     row_luts = _row_lines(ink, ns, 2 * max_digits)
     for k, lut in enumerate(row_luts):
@@ -518,4 +509,4 @@ def preprocess_digits(
             raise NoDigitsError(
                 f"image {dec.name} holds {len(found)} digits or more, more than a number of {max_digits} digits"
             )
-    return Digits([_render(p, s, work_to_input, dec.input_size, dec.name) for p in found], lines)
+    return Digits([render(p, s, work_to_input, dec.input_size, dec.name) for p in found], lines)

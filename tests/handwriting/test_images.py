@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from handwriting import digits as D, images as I, segment as S
+from handwriting import digits as D, image_files, images as I, segment as S
 from handwriting.errors import (
     BlankImageError,
     HandwriteError,
@@ -202,7 +202,7 @@ def test_unreadable_file(tmp_path, monkeypatch, three):
     def deny(path):
         raise PermissionError(13, "Permission denied", str(path))
 
-    monkeypatch.setattr(I, "_open_file", deny)
+    monkeypatch.setattr(image_files, "_open_file", deny)
     with pytest.raises(ImageUnreadableError, match="permission denied") as info:
         I.preprocess(p)
     assert info.value.exit_code == 2 and isinstance(info.value, PermissionError)
@@ -568,9 +568,9 @@ def test_jpeg_exif_orientation_is_applied(tmp_path, orientation):
 def test_orientation_matrices_match_the_array_operations(orientation):
     raw = np.zeros((5, 7), np.uint8)
     raw[1, 4] = 1  # pixel centre (4.5, 1.5)
-    up = I._apply_orientation(raw, orientation)
+    up = image_files._apply_orientation(raw, orientation)
     r, c = np.argwhere(up)[0]
-    M = I._orientation_matrix(orientation, 7, 5)
+    M = image_files._orientation_matrix(orientation, 7, 5)
     assert np.allclose(M[:2] @ [4.5, 1.5, 1.0], [c + 0.5, r + 0.5])
     # and Pillow agrees on what each tag means
     im = Image.fromarray(raw * 255)
