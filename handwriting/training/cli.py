@@ -80,14 +80,15 @@ def _gen_spec(text: str) -> GenSpec:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def train_parser(parser_cls: type) -> argparse.ArgumentParser:
-    p = parser_cls(
-        prog="handwrite train",
-        description="Train IMEDNet or CIMEDNet to map digit images to DMPs; writes one self-describing model file.",
-    )
+def _output_arguments(p: argparse.ArgumentParser) -> None:
+    """The model file, the run folder and resuming."""
     p.add_argument("--out", type=Path, required=True, help="model file to write (.pt)")
     p.add_argument("--run-dir", type=Path, default=None, help="checkpoints and logs (default runs/<out stem>)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
+
+
+def _network_arguments(p: argparse.ArgumentParser) -> None:
+    """The network: architecture, pooling, the convolutions' training, the head."""
     p.add_argument("--arch", choices=("imednet", "cimednet"), default="cimednet")
     p.add_argument(
         "--pooling",
@@ -113,6 +114,10 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
     p.add_argument("--activation", choices=("tanh", "relu", "gelu", "silu", "elu"), default="tanh")
     p.add_argument("--dropout", type=argtypes.fraction, default=0.0)
     p.add_argument("--batchnorm", action="store_true")
+
+
+def _pretraining_arguments(p: argparse.ArgumentParser) -> None:
+    """Pre-training the convolutions and starting from an earlier model."""
     p.add_argument("--mnist", type=Path, default=None, help="MNIST IDX folder for pre-training the convolutions")
     p.add_argument(
         "--pretrained-conv", type=Path, default=None, help="classifier file of an earlier run (runs/*/classifier.pt)"
@@ -131,6 +136,10 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
         action="store_true",
         help="only pre-train the digit classifier (MNIST with --mnist, else synthetic) and write it to --out",
     )
+
+
+def _data_arguments(p: argparse.ArgumentParser) -> None:
+    """The training data: dataset files, generated sets, the split."""
     p.add_argument("--data", type=Path, nargs="+", default=[], help="dataset files (handwrite dataset) to train on")
     p.add_argument(
         "--gen",
@@ -142,6 +151,10 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
         "[,augment=0.3,workers=2]' (human style) (repeatable; default, without --data: per_digit=2000,seed=0)",
     )
     p.add_argument("--split-seed", type=argtypes.seed, default=0, help="seed of the 70/15/15 split")
+
+
+def _optimisation_arguments(p: argparse.ArgumentParser) -> None:
+    """Epochs, early stopping, the optimiser, its schedule and the loss."""
     p.add_argument("--epochs", type=argtypes.positive_int, default=300)
     p.add_argument(
         "--patience",
@@ -164,6 +177,10 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
         f"(+ {PATH_TIME_WEIGHT} x trajectory; validation by arc length too)",
     )
     p.add_argument("--traj-weight", type=argtypes.positive_float, default=1.0)
+
+
+def _augmentation_and_style_arguments(p: argparse.ArgumentParser) -> None:
+    """On-the-fly augmentation and the network's style codes."""
     p.add_argument(
         "--augment",
         type=_augment_list,
@@ -193,6 +210,10 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
         default=None,
         help="the model's default style (default: human when it is a code, else the first)",
     )
+
+
+def _ink_arguments(p: argparse.ArgumentParser) -> None:
+    """Real MNIST images without pen paths, trained with the ink loss."""
     p.add_argument(
         "--ink-mnist",
         type=Path,
@@ -209,10 +230,34 @@ def train_parser(parser_cls: type) -> argparse.ArgumentParser:
     )
     p.add_argument("--ink-batch", type=argtypes.positive_int, default=64, help="real images per step")
     p.add_argument("--ink-weight", type=argtypes.positive_float, default=1.0, help="weight of the ink loss")
+
+
+def _run_arguments(p: argparse.ArgumentParser) -> None:
+    """Seed, threads, logging and --debug."""
     p.add_argument("--seed", type=argtypes.seed, default=0)
     p.add_argument("--threads", type=argtypes.positive_int, default=None, help="torch threads (default min(2, CPUs))")
     p.add_argument("--log-every", type=argtypes.positive_int, default=10, help="epochs between status lines")
     p.add_argument("--debug", action="store_true")
+
+
+def train_parser(parser_cls: type) -> argparse.ArgumentParser:
+    """The parser of ``handwrite train`` (``parser_cls``: the command's ArgumentParser class): its
+    options in groups, in the order ``--help`` lists them."""
+    p = parser_cls(
+        prog="handwrite train",
+        description="Train IMEDNet or CIMEDNet to map digit images to DMPs; writes one self-describing model file.",
+    )
+    for add in (
+        _output_arguments,
+        _network_arguments,
+        _pretraining_arguments,
+        _data_arguments,
+        _optimisation_arguments,
+        _augmentation_and_style_arguments,
+        _ink_arguments,
+        _run_arguments,
+    ):
+        add(p)
     return p
 
 

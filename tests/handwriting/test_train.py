@@ -305,26 +305,17 @@ def test_pad_to_40():
 # ------------------------------------------------------------------------------------ CLI
 
 
+def _train_quickly(tmp_path: Path, out: Path, *args: str, epochs: int = 1) -> int:
+    """``handwrite train`` with ``args``: a few epochs, no pre-training, small batches, 1 thread."""
+    return main(
+        ["train", "--out", str(out), "--run-dir", str(tmp_path / "run"), *args, "--epochs", str(epochs)]
+        + ["--no-pretrain", "--batch-size", "16", "--threads", "1"]
+    )
+
+
 def test_cli_train_writes_a_loadable_model(tmp_path, capsys):
     out = tmp_path / "m.pt"
-    rc = main(
-        [
-            "train",
-            "--out",
-            str(out),
-            "--run-dir",
-            str(tmp_path / "run"),
-            "--gen",
-            "per_digit=6,seed=1",
-            "--epochs",
-            "2",
-            "--no-pretrain",
-            "--batch-size",
-            "16",
-            "--threads",
-            "1",
-        ]
-    )
+    rc = _train_quickly(tmp_path, out, "--gen", "per_digit=6,seed=1", epochs=2)
     assert rc == 0, capsys.readouterr().err
     m = load_model(out)
     assert m.info["data"]["sources"][0]["generated"] == "s-mnist" and m.info["training"]["epochs_run"] == 2
@@ -476,32 +467,9 @@ def test_cli_train_with_human_data_and_styles(tmp_path, capsys):
 
     save_dataset(make_dataset("human", per_digit=4, seed=9), tmp_path / "human.npz")
     out = tmp_path / "m.pt"
-    rc = main(
-        [
-            "train",
-            "--out",
-            str(out),
-            "--run-dir",
-            str(tmp_path / "run"),
-            "--gen",
-            "per_digit=4,seed=1",
-            "--data",
-            str(tmp_path / "human.npz"),
-            "--default-style",
-            "paper",
-            "--augment",
-            "awgn",
-            "--augment-styles",
-            "paper",
-            "--epochs",
-            "1",
-            "--no-pretrain",
-            "--batch-size",
-            "16",
-            "--threads",
-            "1",
-        ]
-    )
+    data = ["--gen", "per_digit=4,seed=1", "--data", str(tmp_path / "human.npz")]
+    styles = ["--default-style", "paper", "--augment", "awgn", "--augment-styles", "paper"]
+    rc = _train_quickly(tmp_path, out, *data, *styles)
     assert rc == 0, capsys.readouterr().err
     m = load_model(out)
     assert m.styles == ["paper", "human"] and m.default_style == "paper"
