@@ -34,7 +34,7 @@ from typing import Any
 
 from common.files import atomic_write_text
 from handwriting import argtypes
-from handwriting.errors import HandwriteError, OutputError
+from handwriting.errors import HandwriteError, OutputError, exit_status
 
 BATCH_FILE = "batch.json"
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -188,18 +188,6 @@ def check_settings(settings: BatchSettings) -> None:
 # ------------------------------------------------------------------------------------ one item
 
 
-def error_line(exc: BaseException) -> tuple[int, str]:
-    """The exit status and the one-line message ``handwrite IMAGE`` would give for ``exc``."""
-    code = getattr(exc, "exit_code", None)
-    if isinstance(code, int):
-        text = str(exc)
-    elif isinstance(exc, MemoryError):
-        code, text = 3, "out of memory"
-    else:
-        code, text = 1, f"internal error: {type(exc).__name__}: {exc}"
-    return code, " ".join(text.split()) or type(exc).__name__
-
-
 def headline(report: dict) -> dict[str, float | None]:
     """The figures batch.json keeps of a report: motion duration (s), the largest limit ratios,
     the pen tip's tracking rms (mm; None without simulation)."""
@@ -218,7 +206,7 @@ def run_item(pipeline: Any, settings: BatchSettings, image: Path, out: Path) -> 
     try:
         result = run(settings.run_config(image, out), pipeline=pipeline)
     except Exception as exc:  # noqa: BLE001 - a failed item never stops the others
-        code, text = error_line(exc)
+        code, text = exit_status(exc)
         return {"status": "failed", "exit_code": code, "error": text, "seconds": time.perf_counter() - t0}
     t = result.report.get("timing_s", {})
     stages = float(sum(v for k, v in t.items() if k not in ("total", "setup")))
@@ -406,13 +394,13 @@ def _skippable(prev: dict | None, item: Item, out: Path, shash: str, sha: str | 
 
 def _precheck(image: Path) -> dict | None:
     """A failed result when the image cannot be read (:func:`handwriting.images.read_image`)."""
-    from handwriting.images import read_image
+    from handwriting.image_files import read_image
 
     t0 = time.perf_counter()
     try:
         read_image(image)
     except Exception as exc:  # noqa: BLE001
-        code, text = error_line(exc)
+        code, text = exit_status(exc)
         return {"status": "failed", "exit_code": code, "error": text, "seconds": time.perf_counter() - t0}
     return None
 

@@ -398,7 +398,7 @@ def _real_paths(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Predicted and traced paths of ``traces`` in MNIST pixels, both resampled to ``n_points``
     by arc length: (N, n_points, 2) each."""
-    from handwriting.images import map_points
+    from handwriting.affine import map_points
 
     if mode in ("trace", "trace-norefine"):
         from handwriting.tracing import trace_images

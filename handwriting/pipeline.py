@@ -713,7 +713,7 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
 
         t_rec0 = time.perf_counter()
         st.start("drawing.png" + (" and the meshcat replay" if cfg.simulate and cfg.record else ""))
-        from handwriting.images import read_image
+        from handwriting.image_files import read_image
         from robots.replay import draw_picture, draw_run_picture
 
         picture = read_image(image_path)

@@ -330,7 +330,7 @@ def refine_batch(
 ) -> np.ndarray:
     """:func:`refine_dmp` for each of (N, 55) predictions and their (N, 40, 40) network inputs
     (the ink's medial axis is found in each image). Returns (N, 55) float64."""
-    from handwriting.images import medial_axis_points
+    from handwriting.ink import medial_axis_points
 
     p = np.asarray(params, dtype=np.float64)
     x = np.asarray(images)

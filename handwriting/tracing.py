@@ -24,7 +24,7 @@ import numpy as np
 from handwriting.refine import DEFAULT_REFINE, RefineSettings
 
 if TYPE_CHECKING:  # pragma: no cover
-    from handwriting.images import ImageSource, Preprocessed
+    from handwriting.image_settings import ImageSource, Preprocessed
 
 __all__ = ["Traced", "trace", "trace_details", "trace_digits", "trace_images"]
 
@@ -101,8 +101,9 @@ def trace_digits(
     -------
     Traced
     """
+    from handwriting.affine import map_points
     from handwriting.dmp import rollout
-    from handwriting.images import map_points, medial_axis_points
+    from handwriting.ink import medial_axis_points
     from handwriting.refine import refine_dmp
 
     if len(digits) == 0:
@@ -148,7 +149,7 @@ def trace(
     Parameters
     ----------
     image : str, os.PathLike, np.ndarray or PIL.Image.Image
-        Any image :func:`handwriting.images.read_image` reads (a digit or a number).
+        Any image :func:`handwriting.image_files.read_image` reads (a digit or a number).
     style : str, optional
         ``"human"`` (how people write; the shipped model's default) or ``"paper"``.
     refine : bool

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 
 import handwriting
+from handwriting.affine import invert_affine, map_points
 from handwriting.errors import BlankImageError, ModelError
-from handwriting.images import invert_affine, map_points, medial_axis_points, preprocess
+from handwriting.images import preprocess
+from handwriting.ink import medial_axis_points
 from handwriting.photographed import LOOPS, enclosed_area, ink_holes, loops_closed, photograph
 from handwriting.refine import chamfer
 from handwriting.tracing import trace_details
@@ -38,7 +40,7 @@ def test_one_path_per_digit_left_to_right_in_image_pixels(model):
     centres = [p[:, 0].mean() for p in paths]
     assert centres == sorted(centres)
     # in the image's pixels: on the ink of the 571 x 307 page
-    from handwriting.images import ink_mask
+    from handwriting.ink import ink_mask
 
     ink = ink_mask(EXAMPLES / "number2026.png")
     assert ink.shape == (307, 571)
