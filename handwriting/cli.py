@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from handwriting import argtypes
+from handwriting.errors import exit_status
 from handwriting.variants import ALL_VARIANTS
 
 SUBCOMMANDS = ("robots", "dataset", "train", "evaluate", "batch")
@@ -254,7 +255,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 1
     except Exception as exc:  # noqa: BLE001 - the one place where every error becomes an exit status
-        code, text = _exit_status(exc)
+        code, text = exit_status(exc)
         _error_line(text)
         if debug:
             traceback.print_exc()
@@ -262,23 +263,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
-
-
-def _exit_status(exc: Exception) -> tuple[int, str]:
-    """The exit status and the one-line message for an exception that ended a command."""
-    import errno
-
-    code = getattr(exc, "exit_code", None)
-    if isinstance(code, int):
-        text = str(exc)
-    elif isinstance(exc, MemoryError):
-        code, text = 3, "out of memory"
-    elif isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
-        where = f" ({exc.filename})" if exc.filename else ""
-        code, text = 3, f"no space left on the disk{where}: free some space and run again"
-    else:
-        code, text = 1, f"internal error: {type(exc).__name__}: {exc}"
-    return code, " ".join(text.split()) or type(exc).__name__
 
 
 def console_main() -> None:  # pragma: no cover - thin wrapper

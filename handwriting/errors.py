@@ -68,3 +68,22 @@ class SettingError(HandwriteError):
 class NotADigitError(NoDigitsError):
     """The picture holds ink, but what it shows is not a digit (noise, shapes, a doodle, a
     letter); ``--force`` writes it anyway."""
+
+
+def exit_status(exc: BaseException) -> tuple[int, str]:
+    """The exit status and the one-line message of an exception that ended a command (or, in
+    ``handwrite batch``, one item): a typed error's ``exit_code`` and text; 3 for running out
+    of memory or disk space; 1 (an internal error) for anything else. The text is one line."""
+    import errno
+
+    code = getattr(exc, "exit_code", None)
+    if isinstance(code, int):
+        text = str(exc)
+    elif isinstance(exc, MemoryError):
+        code, text = 3, "out of memory"
+    elif isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        where = f" ({exc.filename})" if exc.filename else ""
+        code, text = 3, f"no space left on the disk{where}: free some space and run again"
+    else:
+        code, text = 1, f"internal error: {type(exc).__name__}: {exc}"
+    return code, " ".join(text.split()) or type(exc).__name__
