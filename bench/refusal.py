@@ -221,6 +221,44 @@ def letters(rng: np.random.Generator) -> np.ndarray:
     return cv2.warpAffine(img, A, (w, h), borderValue=255)
 
 
+def marks(rng: np.random.Generator) -> np.ndarray:
+    """One or two other outlines (training only, never in the tune or report sets): a polygon of
+    5-8 jittered corners, a five-pointed star, a rotated rectangle or a grid (#), stroke 2-10
+    px or filled, on a 200-400 px page."""
+    n = int(rng.integers(200, 401))
+    img = np.full((n, n), 255, np.uint8)
+    for _ in range(1 if rng.random() < 0.7 else 2):
+        t = int(rng.integers(2, 11)) if rng.random() < 0.8 else -1
+        c = rng.uniform(0.3 * n, 0.7 * n, 2)
+        r = float(rng.uniform(n / 8, n / 3))
+        kind = int(rng.integers(0, 4))
+        if kind == 3:  # a grid: two lines each way, slightly rotated
+            a = rng.uniform(-0.3, 0.3)
+            rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+            for u in (-r / 3, r / 3):
+                for seg in (np.array([[u, -r], [u, r]]), np.array([[-r, u], [r, u]])):
+                    q = (c + seg @ rot.T).astype(np.int32)
+                    cv2.line(img, tuple(int(v) for v in q[0]), tuple(int(v) for v in q[1]), 0, max(t, 3), cv2.LINE_AA)
+            continue
+        if kind == 0:  # a polygon
+            k = int(rng.integers(5, 9))
+            ang = np.sort(rng.uniform(0, 2 * math.pi, k))
+            rad = r * rng.uniform(0.7, 1.0, k)
+        elif kind == 1:  # a star
+            ang = rng.uniform(0, 2 * math.pi) + np.arange(10) * math.pi / 5
+            rad = r * np.where(np.arange(10) % 2 == 0, 1.0, rng.uniform(0.35, 0.55))
+        else:  # a rotated rectangle
+            a, e = rng.uniform(0, math.pi), rng.uniform(0.4, 1.0)
+            ang = a + np.array([0.0, math.pi - 2 * math.atan(e), math.pi, 2 * math.pi - 2 * math.atan(e)])
+            rad = np.full(4, r)
+        pts = (c + rad[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])).astype(np.int32)
+        if t < 0:
+            cv2.fillPoly(img, [pts], 0)
+        else:
+            cv2.polylines(img, [pts], True, 0, t, cv2.LINE_AA)
+    return img
+
+
 def synthetic(rng: np.random.Generator) -> np.ndarray:
     """One generated digit on a page (``examples/make_examples.py`` ``number_page``: the
     package's digit generator, a person's or the paper's hand, 60-240 px tall, slanted up to
@@ -304,6 +342,18 @@ def build_train(per_set: int) -> dict[str, list]:
     return sets
 
 
+def _extra_sets() -> tuple:
+    return (("shapes2", shapes), ("letters2", letters), ("marks", marks))
+
+
+def build_extra(per_set: int) -> dict[str, list]:
+    """More non-digit pictures for training (seed 3, never a tune or report seed): shapes and
+    letters from their generators, and :func:`marks` (polygons, stars, rotated rectangles,
+    grids), ``per_set`` each."""
+    rng = np.random.default_rng(3)
+    return {name: [make(rng) for _ in range(per_set)] for name, make in _extra_sets()}
+
+
 def training_rows(results: dict) -> tuple[np.ndarray, np.ndarray]:
     """Head features and labels (1: a digit) of the scored training sets. Every digit of a real
     picture is a digit; of a non-digit picture cut into several pieces only its worst-fitting
@@ -383,9 +433,14 @@ def tune_threshold(real_scores: np.ndarray, target: float) -> float:
 def _scored(split: str, per_set: int, model, cache: Path | None) -> dict:
     path = None if cache is None else cache.with_name(f"{cache.stem}-{split}-{per_set}.npz")
     results = np.load(path, allow_pickle=True)["results"].item() if path is not None and path.exists() else {}
-    if set(results) >= set(REAL_SETS + FAKE_SETS) - ({"examples"} if split == "train" else set()):
+    if split == "extra":
+        wanted = {name for name, _ in _extra_sets()}
+    else:
+        wanted = set(REAL_SETS + FAKE_SETS) - ({"examples"} if split == "train" else set())
+    if set(results) >= wanted:
         return results
-    sets = build_train(per_set) if split == "train" else build_sets(split, per_set)
+    builders = {"train": build_train, "extra": build_extra}
+    sets = builders[split](per_set) if split in builders else build_sets(split, per_set)
     results.update({name: score(pics, model) for name, pics in sets.items() if name not in results})
     if path is not None:
         np.savez(path, results=np.array(results, dtype=object))
@@ -415,6 +470,49 @@ def _rates(results: dict, head: RefusalHead) -> None:
     )
 
 
+def stack_heads(heads: list[RefusalHead]) -> dict[str, np.ndarray]:
+    """The members' parameters stacked along a first axis (one network: its own parameters)."""
+    if len(heads) == 1:
+        return dict(heads[0].params)
+    return {k: np.stack([h.params[k] for h in heads]) for k in heads[0].params}
+
+
+def _train(args: argparse.Namespace, model, t0: float) -> None:
+    """``--train``: one network per seed on the train split (and the extra non-digits), their
+    mean logit's threshold tuned on the tune split; written to ``args.train``."""
+    import json
+
+    tr = _scored("train", args.train_per_set, model, args.cache)
+    feats, labels = training_rows(tr)
+    if args.extra_per_set:
+        ex = _scored("extra", args.extra_per_set, model, args.cache)
+        f2, l2 = training_rows(ex)
+        feats, labels = np.concatenate([feats, f2]), np.concatenate([labels, l2])
+    seeds = [int(v) for v in args.seeds.split(",")]
+    head = RefusalHead(stack_heads([train_head(feats, labels, seed=sd, epochs=args.epochs) for sd in seeds]), 0.5)
+    tu = _scored("tune", args.per_set, model, args.cache)
+    real = np.concatenate([picture_scores(tu[n][0], tu[n][1], head.probability(tu[n][2])) for n in REAL_SETS])
+    thr = tune_threshold(real, args.target)
+    info = {
+        "trained_on": {n: len(tr[n][0]) for n in tr},
+        "extra": args.extra_per_set,
+        "train_digits": int(len(labels)),
+        "tuned_on": {n: len(tu[n][0]) for n in tu},
+        "target": args.target,
+        "epochs": args.epochs,
+        "seed": seeds[0],
+        "seeds": seeds,
+        "command": "python bench/refusal.py " + " ".join(sys.argv[1:]),
+    }
+    head = RefusalHead(head.params, thr, json.dumps(info))
+    head.save(args.train)
+    print(
+        f"trained in {time.perf_counter() - t0:.0f} s on {len(labels)} digits; threshold {thr:.4g}; wrote {args.train}"
+    )
+    print("tune split:")
+    _rates(tu, head)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--per-set", type=int, default=2000)
@@ -430,44 +528,26 @@ def main() -> None:
     ap.add_argument("--train-per-set", type=int, default=2500)
     ap.add_argument("--target", type=float, default=0.004, help="real pictures the tuned threshold may refuse")
     ap.add_argument("--epochs", type=int, default=40, help="training epochs of the head")
+    ap.add_argument("--seeds", default="0", help="comma-separated seeds: one network each, their logits averaged")
+    ap.add_argument(
+        "--extra-per-set", type=int, default=0, help="also train on this many extra non-digits per kind (seed 3)"
+    )
     ap.add_argument("--head", type=Path, default=None, help="head file (default: the shipped one)")
     ap.add_argument("--cache", type=Path, default=None, help="keep the scored sets beside this path")
     args = ap.parse_args()
-
-    import json
 
     from handwriting.models import load_model
 
     model = load_model()
     t0 = time.perf_counter()
     if args.train is not None:
-        tr = _scored("train", args.train_per_set, model, args.cache)
-        feats, labels = training_rows(tr)
-        head = train_head(feats, labels, epochs=args.epochs)
-        tu = _scored("tune", args.per_set, model, args.cache)
-        real = np.concatenate([picture_scores(tu[n][0], tu[n][1], head.probability(tu[n][2])) for n in REAL_SETS])
-        thr = tune_threshold(real, args.target)
-        info = {
-            "trained_on": {n: len(tr[n][0]) for n in tr},
-            "train_digits": int(len(labels)),
-            "tuned_on": {n: len(tu[n][0]) for n in tu},
-            "target": args.target,
-            "epochs": args.epochs,
-            "seed": 0,
-            "command": "python bench/refusal.py " + " ".join(sys.argv[1:]),
-        }
-        head = RefusalHead(head.params, thr, json.dumps(info))
-        head.save(args.train)
-        print(
-            f"trained in {time.perf_counter() - t0:.0f} s on {len(labels)} digits; threshold {thr:.4f}; wrote {args.train}"
-        )
-        print("tune split:")
-        _rates(tu, head)
+        _train(args, model, t0)
         return
     head = load_head(args.head) if args.head is not None else load_head()
     results = _scored(args.split, args.per_set, model, args.cache)
     print(
-        f"split {args.split}, {args.per_set} per set (scored in {time.perf_counter() - t0:.0f} s); threshold {head.threshold:.4f}"
+        f"split {args.split}, {args.per_set} per set (scored in {time.perf_counter() - t0:.0f} s); "
+        f"threshold {head.threshold:.4g}, {head.members} network(s)"
     )
     _rates(results, head)
 

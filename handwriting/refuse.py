@@ -163,13 +163,14 @@ class RefusalHead:
 
     On the input's central 32 x 32 pixels (the digit is 23 px high, centred): conv 1 -> 6
     (5 x 5), max-pool, ReLU; conv 6 -> 12 (5 x 5), max-pool, ReLU (300 features); with the 4
-    figures (:func:`head_features`) -> 32, ReLU -> 1, logistic.
+    figures (:func:`head_features`) -> 32, ReLU -> 1, logistic. Several such networks (trained
+    with different seeds) may be stacked: the logistic of their mean logit.
 
     Attributes
     ----------
     params : dict of np.ndarray
         ``c1w`` (6, 1, 5, 5), ``c1b``, ``c2w`` (12, 6, 5, 5), ``c2b``, ``f1w`` (304, 32), ``f1b``,
-        ``f2w`` (32, 1), ``f2b``.
+        ``f2w`` (32, 1), ``f2b``; for M stacked networks each with a first axis of M.
     threshold : float
         A digit whose probability is below this is refused (tuned, see the module notes).
     info : str
@@ -180,15 +181,27 @@ class RefusalHead:
     threshold: float
     info: str = "{}"
 
-    def probability(self, features: np.ndarray) -> np.ndarray:
-        """(N,) probabilities for :func:`head_features` rows (N, 1604)."""
-        p = self.params
+    @property
+    def members(self) -> int:
+        """How many networks the head averages (1 for a single network)."""
+        return 1 if self.params["c1w"].ndim == 4 else int(self.params["c1w"].shape[0])
+
+    def logit(self, features: np.ndarray) -> np.ndarray:
+        """(N,) the members' mean logit for :func:`head_features` rows (N, 1604)."""
         f = np.asarray(features, np.float32)
         x = f[:, :1600].reshape(-1, 1, 40, 40)[:, :, CROP, CROP]
-        h = _conv_pool_relu(_conv_pool_relu(x, p["c1w"], p["c1b"]), p["c2w"], p["c2b"]).reshape(len(f), -1)
-        h = np.maximum(np.concatenate([h, f[:, 1600:]], axis=1) @ p["f1w"] + p["f1b"], 0.0)
-        z = (h @ p["f2w"] + p["f2b"])[:, 0].astype(np.float64)
-        return 1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))
+        z = np.zeros(len(f))
+        for m in range(self.members):
+            p = {k: v if self.members == 1 else v[m] for k, v in self.params.items()}
+            h = _conv_pool_relu(_conv_pool_relu(x, p["c1w"], p["c1b"]), p["c2w"], p["c2b"]).reshape(len(f), -1)
+            h = np.maximum(np.concatenate([h, f[:, 1600:]], axis=1) @ p["f1w"] + p["f1b"], 0.0)
+            z += (h @ p["f2w"] + p["f2b"])[:, 0].astype(np.float64)
+        return z / self.members
+
+    def probability(self, features: np.ndarray) -> np.ndarray:
+        """(N,) probabilities for :func:`head_features` rows (N, 1604): the logistic of the
+        members' mean logit."""
+        return 1.0 / (1.0 + np.exp(-np.clip(self.logit(features), -50, 50)))
 
     def save(self, path: Path) -> None:
         arrays: dict[str, np.ndarray] = {k: np.asarray(v, np.float32) for k, v in self.params.items()}
@@ -213,26 +226,32 @@ def load_head(path: Path = HEAD_FILE) -> RefusalHead:
 def why_not_a_digit(fit: InkFit, settings: RefuseSettings = DEFAULT_REFUSE) -> str | None:
     """Why the ink is no digit (the first threshold it exceeds, in words), or None."""
     s = settings
-    if fit.uncovered > s.max_uncovered:
-        return (
-            f"no digit the network knows covers it: {100 * fit.uncovered:.0f} % of its strokes lie away from "
-            f"the closest digit's path (a digit: at most {100 * s.max_uncovered:.0f} %)"
-        )
-    if fit.gap > s.max_gap_px:
-        return (
-            f"part of it lies {fit.gap:.1f} px from the closest digit's path (a digit: at most "
-            f"{s.max_gap_px:g} px of a 23 px digit)"
-        )
-    if fit.to_path > s.max_to_path_px:
-        return (
-            f"its strokes lie {fit.to_path:.1f} px from the closest digit's path on average (a digit: at most "
-            f"{s.max_to_path_px:g} px)"
-        )
-    if fit.to_ink > s.max_to_ink_px:
-        return (
-            f"the closest digit's path runs {fit.to_ink:.1f} px from its strokes on average (a digit: at most "
-            f"{s.max_to_ink_px:g} px)"
-        )
+    checks = (  # (figure, its limit, the words: {v} the figure, {lim} the limit)
+        (
+            100 * fit.uncovered,
+            100 * s.max_uncovered,
+            "no digit the network knows covers it: {v:.0f} % of its strokes lie away from "
+            "the closest digit's path (a digit: at most {lim:.0f} %)",
+        ),
+        (
+            fit.gap,
+            s.max_gap_px,
+            "part of it lies {v:.1f} px from the closest digit's path (a digit: at most {lim:g} px of a 23 px digit)",
+        ),
+        (
+            fit.to_path,
+            s.max_to_path_px,
+            "its strokes lie {v:.1f} px from the closest digit's path on average (a digit: at most {lim:g} px)",
+        ),
+        (
+            fit.to_ink,
+            s.max_to_ink_px,
+            "the closest digit's path runs {v:.1f} px from its strokes on average (a digit: at most {lim:g} px)",
+        ),
+    )
+    for value, limit, words in checks:
+        if value > limit:
+            return words.format(v=value, lim=limit)
     return None
 
 
