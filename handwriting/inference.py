@@ -20,8 +20,9 @@ NumPy reads alone:
   which predicts like :class:`handwriting.models.HandwritingModel` (``predict_scaled``,
   ``predict_dmp``, ``predict_trajectories``, ``style_index``, ``styles``, ...).
 
-The parameter scaler (:class:`ParamScaler`) and the model-file constants live here too, so that
-neither the scaler nor the prediction imports torch; :mod:`handwriting.models` re-exports them.
+The model-file constants and the style-code checks live here too, so that the prediction does
+not import torch; :mod:`handwriting.models` re-exports them. The parameter scaler
+(:class:`ParamScaler`, NumPy only) lives in :mod:`handwriting.scaling` (re-exported here).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ import numpy as np
 from handwriting import dmp as dmpmod
 from handwriting.dmp import DMPConfig
 from handwriting.errors import ImageError, ModelError
+from handwriting.scaling import N_OUT, ParamScaler, drop_tau, insert_tau
 
 __all__ = [
     "MODEL_FORMAT",
@@ -59,6 +61,10 @@ __all__ = [
     "load_weights",
     "load_model",
     "file_sha256",
+    "style_code",
+    "model_styles",
+    "check_images",
+    "check_model_file",
 ]
 
 MODEL_FORMAT = "handwrite-model"
@@ -67,7 +73,6 @@ PAPER_STYLE = "paper"
 HUMAN_STYLE = "human"
 """The conventions people write with (:mod:`handwriting.human_digits`, real handwriting)."""
 IMAGE_SIZE = 40
-N_OUT = 54  # 55 DMP parameters without tau
 WEIGHTS_FORMAT = "handwrite-weights"
 WEIGHTS_FORMAT_VERSION = 1
 _META_KEY = "__meta__"
@@ -90,93 +95,6 @@ def file_sha256(path: Path | str) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
-
-
-# --------------------------------------------------------------------------------------------
-# Parameter scaling
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass
-class ParamScaler:
-    """Min-max scaling of the 54 trained DMP parameters to [-1, 1] (the authors' scheme).
-
-    The 50 weights share one min/max; goal x, goal y, start x, start y each have their own.
-
-    Attributes
-    ----------
-    lo, hi : (54,) float64 arrays
-        Per-entry minimum and maximum (the shared values repeated over the weights).
-    tau : float
-        The fixed duration re-inserted on the way back (s).
-    """
-
-    lo: np.ndarray
-    hi: np.ndarray
-    tau: float = 3.0
-
-    @classmethod
-    def fit(cls, params: np.ndarray, cfg: DMPConfig = dmpmod.DEFAULT) -> ParamScaler:
-        """From (B, 55) training parameters."""
-        p = np.asarray(params, dtype=np.float64)
-        if p.ndim != 2 or p.shape[1] != cfg.n_params or len(p) == 0:
-            raise ValueError(f"expected (B, {cfg.n_params}) parameters with B > 0, got {p.shape}")
-        q = drop_tau(p, cfg)
-        nw = 2 * cfg.n_basis
-        lo = q.min(axis=0)
-        hi = q.max(axis=0)
-        lo[:nw] = q[:, :nw].min()
-        hi[:nw] = q[:, :nw].max()
-        span = hi - lo
-        tiny = span < 1e-9
-        lo[tiny] -= 0.5
-        hi[tiny] += 0.5
-        return cls(lo, hi, float(cfg.tau))
-
-    def to_dict(self) -> dict:
-        return {"lo": [float(v) for v in self.lo], "hi": [float(v) for v in self.hi], "tau": float(self.tau)}
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> ParamScaler:
-        lo = np.asarray(d["lo"], dtype=np.float64)
-        hi = np.asarray(d["hi"], dtype=np.float64)
-        if lo.shape != (N_OUT,) or hi.shape != (N_OUT,) or not np.all(hi > lo):
-            raise ValueError("scaler needs lo < hi, 54 values each")
-        return cls(lo, hi, float(d["tau"]))
-
-    def scale(self, params: np.ndarray, cfg: DMPConfig = dmpmod.DEFAULT) -> np.ndarray:
-        """(B, 55) DMP parameters -> (B, 54) scaled values in [-1, 1] on the training range."""
-        q = drop_tau(np.asarray(params, dtype=np.float64), cfg)
-        return 2.0 * (q - self.lo) / (self.hi - self.lo) - 1.0
-
-    def unscale(self, scaled: np.ndarray, cfg: DMPConfig = dmpmod.DEFAULT) -> np.ndarray:
-        """(B, 54) scaled values -> (B, 55) DMP parameters (tau re-inserted)."""
-        s = np.asarray(scaled, dtype=np.float64)
-        q = (s + 1.0) * 0.5 * (self.hi - self.lo) + self.lo
-        return insert_tau(q, self.tau, cfg)
-
-    def unscale_torch(self, scaled: Any, cfg: DMPConfig = dmpmod.DEFAULT) -> Any:
-        """Differentiable :meth:`unscale`: (B, 54) torch tensor -> (B, 55) tensor."""
-        import torch
-
-        lo = torch.as_tensor(self.lo, dtype=scaled.dtype, device=scaled.device)
-        hi = torch.as_tensor(self.hi, dtype=scaled.dtype, device=scaled.device)
-        q = (scaled + 1.0) * 0.5 * (hi - lo) + lo
-        nw = 2 * cfg.n_basis
-        tau = torch.full_like(q[:, :1], self.tau)
-        return torch.cat([q[:, :nw], tau, q[:, nw:]], dim=1)
-
-
-def drop_tau(params: np.ndarray, cfg: DMPConfig = dmpmod.DEFAULT) -> np.ndarray:
-    """(B, 55) -> (B, 54) without the tau column."""
-    nw = 2 * cfg.n_basis
-    return np.concatenate([params[:, :nw], params[:, nw + 1 :]], axis=1)
-
-
-def insert_tau(q: np.ndarray, tau: float, cfg: DMPConfig = dmpmod.DEFAULT) -> np.ndarray:
-    """(B, 54) -> (B, 55) with a constant tau column."""
-    nw = 2 * cfg.n_basis
-    return np.concatenate([q[:, :nw], np.full((len(q), 1), float(tau)), q[:, nw:]], axis=1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -456,6 +374,35 @@ def style_code(styles: list[str], default_style: str | None, style: str | None) 
     return styles.index(name)
 
 
+def model_styles(styles: Sequence[str], n_codes: int, default_style: str | None) -> tuple[list[str], str | None]:
+    """A model's style names and default style, checked against its network's ``n_codes`` style
+    inputs (the NumPy and the torch model share it).
+
+    Returns the names (as str, in code order) and the default style: ``default_style``, or when
+    None ``"human"`` if the model has it, else its first style; None for a model without styles.
+
+    Raises
+    ------
+    ModelError
+        The names do not match the network's style input or repeat, or ``default_style`` is not
+        one of them (or is given for a model without styles).
+    """
+    names = [str(s) for s in styles]
+    if len(names) != n_codes:
+        raise ModelError(f"the network takes {n_codes} style codes but the model names {len(names)} styles")
+    if len(set(names)) != len(names):
+        raise ModelError(f"style names repeat: {names}")
+    if not names:
+        if default_style is not None:
+            raise ModelError("a model without styles has no default style")
+        return names, None
+    if default_style is None:
+        default_style = HUMAN_STYLE if HUMAN_STYLE in names else names[0]
+    if default_style not in names:
+        raise ModelError(f"default style {default_style!r} is not one of the model's styles ({', '.join(names)})")
+    return names, default_style
+
+
 @dataclass
 class NumpyModel:
     """A trained network with everything needed to turn images into DMPs, without torch.
@@ -489,17 +436,7 @@ class NumpyModel:
     source: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        self.styles = [str(s) for s in self.styles]
-        if len(self.styles) != self.net.n_styles:
-            raise ModelError(
-                f"the network takes {self.net.n_styles} style codes but the model names {len(self.styles)} styles"
-            )
-        if self.styles and self.default_style is None:
-            self.default_style = HUMAN_STYLE if HUMAN_STYLE in self.styles else self.styles[0]
-        if self.styles and self.default_style not in self.styles:
-            raise ModelError(
-                f"default style {self.default_style!r} is not one of the model's styles ({', '.join(self.styles)})"
-            )
+        self.styles, self.default_style = model_styles(self.styles, self.net.n_styles, self.default_style)
 
     def style_index(self, style: str | None = None) -> int | None:
         """The code index of ``style`` (None: the default style); None for a model without styles.
@@ -514,7 +451,7 @@ class NumpyModel:
     def predict_scaled(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
         """(N, 40, 40) -> (N, 54) network outputs (scaled parameters), float64."""
         k = self.style_index(style)
-        x = _check_images(images)
+        x = check_images(images)
         outs = []
         for i in range(0, len(x), batch_size):
             xb = x[i : i + batch_size]
@@ -541,7 +478,14 @@ class NumpyModel:
         return self.net.n_parameters
 
 
-def _check_images(images: np.ndarray) -> np.ndarray:
+def check_images(images: np.ndarray) -> np.ndarray:
+    """Preprocessed network inputs as float32 (N, 40, 40) (one (40, 40) image gets N = 1).
+
+    Raises
+    ------
+    ImageError
+        Another shape, NaN or infinite pixels.
+    """
     x = np.asarray(images, dtype=np.float32)
     if x.ndim == 2:
         x = x[None]
@@ -634,7 +578,7 @@ def load_weights(path: Path | str) -> NumpyModel:
     """
     p = Path(path)
     name = f"weights file {str(p)!r}"
-    _check_file(p, name)
+    check_model_file(p, name)
     try:
         with np.load(p, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
@@ -652,7 +596,9 @@ def load_weights(path: Path | str) -> NumpyModel:
     return _model_from_parts(meta, arrays, name)
 
 
-def _check_file(p: Path, name: str, shipped: bool = False) -> None:
+def check_model_file(p: Path, name: str, shipped: bool = False) -> None:
+    """Raise ModelError unless ``p`` is a regular file (``name`` says what it is; ``shipped``:
+    the package's own file, whose absence means a broken install)."""
     if not p.exists():
         raise ModelError(
             f"{name} does not exist" + (" (the shipped model is missing: reinstall the package)" if shipped else "")
@@ -674,7 +620,7 @@ def load_model(path: Path | str | None = None) -> NumpyModel:
     """
     if path is None:
         p = default_weights_path()
-        _check_file(p, f"weights file {str(p)!r}", shipped=True)
+        check_model_file(p, f"weights file {str(p)!r}", shipped=True)
         return load_weights(p)
     p = Path(path)
     if p.suffix.lower() == ".npz":

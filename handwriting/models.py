@@ -1,4 +1,5 @@
-"""Image-to-motion networks (IMEDNet, CIMEDNet), the parameter scaler, and model files.
+"""Image-to-motion networks (IMEDNet, CIMEDNet) and model files (the parameter scaler,
+:mod:`handwriting.scaling`, is re-exported here).
 
 Networks map a batch of 40 x 40 images (white ink on black, float32 in [0, 1]) to the 54 scaled
 DMP parameters the authors train on: the 50 weights, goal (x, y) and start (x, y); tau is fixed
@@ -50,12 +51,14 @@ from handwriting.inference import (
     HUMAN_STYLE,
     IMAGE_SIZE,
     MODEL_FORMAT,
-    N_OUT,
     PAPER_STYLE,
-    ParamScaler,
+    check_images,
+    check_model_file,
     default_model_path,
+    model_styles,
     style_code,
 )
+from handwriting.scaling import N_OUT, ParamScaler
 
 __all__ = [
     "IMEDNet",
@@ -343,11 +346,6 @@ def count_parameters(net: nn.Module, trainable_only: bool = False) -> int:
 
 
 # --------------------------------------------------------------------------------------------
-# Parameter scaling
-# --------------------------------------------------------------------------------------------
-
-
-# --------------------------------------------------------------------------------------------
 # The user-facing model
 # --------------------------------------------------------------------------------------------
 
@@ -394,22 +392,8 @@ class HandwritingModel:
 
     def __post_init__(self) -> None:
         self.net.eval()
-        self.styles = [str(s) for s in self.styles]
         n = int(getattr(self.net, "n_styles", 0))
-        if len(self.styles) != n:
-            raise ModelError(f"the network takes {n} style codes but the model names {len(self.styles)} styles")
-        if len(set(self.styles)) != len(self.styles):
-            raise ModelError(f"style names repeat: {self.styles}")
-        if n == 0:
-            if self.default_style is not None:
-                raise ModelError("a model without styles has no default style")
-        else:
-            if self.default_style is None:
-                self.default_style = HUMAN_STYLE if HUMAN_STYLE in self.styles else self.styles[0]
-            if self.default_style not in self.styles:
-                raise ModelError(
-                    f"default style {self.default_style!r} is not one of the model's styles ({', '.join(self.styles)})"
-                )
+        self.styles, self.default_style = model_styles(self.styles, n, self.default_style)
 
     def style_index(self, style: str | None = None) -> int | None:
         """The code index of ``style`` (None: the default style); None for a model without styles.
@@ -422,22 +406,11 @@ class HandwritingModel:
         """
         return style_code(self.styles, self.default_style, style)
 
-    def _batch(self, images: np.ndarray) -> tuple[torch.Tensor, bool]:
-        x = np.asarray(images, dtype=np.float32)
-        single = x.ndim == 2
-        if single:
-            x = x[None]
-        if x.ndim != 3 or x.shape[1:] != (IMAGE_SIZE, IMAGE_SIZE):
-            raise ImageError(f"expected preprocessed images of shape (N, 40, 40) or (40, 40), got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ImageError("images contain NaN or infinite values")
-        return torch.from_numpy(np.ascontiguousarray(x)), single
-
     @torch.no_grad()
     def predict_scaled(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
         """(N, 40, 40) -> (N, 54) network outputs (scaled parameters); ``style`` as in :meth:`predict_dmp`."""
         k = self.style_index(style)
-        x, _ = self._batch(images)
+        x = torch.from_numpy(np.ascontiguousarray(check_images(images)))
         self.net.eval()
         outs = []
         for i in range(0, len(x), batch_size):
@@ -598,11 +571,7 @@ def load_model(path: Path | str | None = None) -> HandwritingModel:
     """
     p = default_model_path() if path is None else Path(path)
     name = f"model file {str(p)!r}"
-    if not p.exists():
-        hint = " (the shipped model is missing: reinstall the package)" if path is None else ""
-        raise ModelError(f"{name} does not exist{hint}")
-    if not p.is_file():
-        raise ModelError(f"{name} is not a regular file")
+    check_model_file(p, name, shipped=path is None)
     try:
         d = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unpickling failure is a malformed file

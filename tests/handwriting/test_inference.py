@@ -170,6 +170,33 @@ def test_bad_inputs_and_styles(shipped):
     assert m.style_index() == m.styles.index("human")
 
 
+@pytest.mark.parametrize(
+    "styles, default, match",
+    [
+        (["human"], None, "takes 2 style codes but the model names 1"),
+        (["human", "human"], None, "repeat"),
+        (["paper", "human"], "cursive", "not one of the model's styles"),
+    ],
+)
+def test_numpy_and_torch_models_check_styles_alike(shipped, styles, default, match):
+    """One check (inference.model_styles) for both models: the same refusals, the same default."""
+    m, torch_model = shipped
+    with pytest.raises(ModelError, match=match):
+        inf.NumpyModel(m.net, m.arch, m.arch_kwargs, m.scaler, styles=styles, default_style=default)
+    with pytest.raises(ModelError, match=match):
+        HandwritingModel(
+            torch_model.net, torch_model.arch, {}, torch_model.scaler, styles=styles, default_style=default
+        )
+    both = [
+        cls(net, arch, {}, sc, styles=["paper", "human"]).default_style
+        for cls, net, arch, sc in (
+            (inf.NumpyModel, m.net, m.arch, m.scaler),
+            (HandwritingModel, torch_model.net, torch_model.arch, torch_model.scaler),
+        )
+    ]
+    assert both == ["human", "human"]
+
+
 def test_weights_file_errors(tmp_path):
     with pytest.raises(ModelError, match="does not exist"):
         inf.load_model(tmp_path / "nope.npz")
@@ -203,14 +230,15 @@ def test_export_command(tmp_path, capsys):
 
 
 def test_prediction_imports_no_torch():
+    """The shipped model loads lazily (``import handwriting`` imports no torch) and predicts in NumPy."""
     code = (
-        "import sys, numpy as np, handwriting; m = handwriting.load_model(); "
-        "p = m.predict_trajectories(np.zeros((2, 40, 40), np.float32)); "
-        "assert 'torch' not in sys.modules, 'torch imported'; print(type(m).__name__, p.shape)"
+        "import sys, numpy as np, handwriting; assert 'torch' not in sys.modules, 'torch imported'; "
+        "m = handwriting.load_model(); p = m.predict_trajectories(np.zeros((2, 40, 40), np.float32)); "
+        "assert 'torch' not in sys.modules, 'torch imported'; print(type(m).__name__, m.arch, p.shape)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["NumpyModel", "(2,", "301,", "2)"]
+    assert out.stdout.split() == ["NumpyModel", "cimednet", "(2,", "301,", "2)"]
 
 
 def test_shipped_dmp_responses_are_the_integrated_ones():

@@ -183,20 +183,6 @@ def test_save_model_to_folder_is_refused(tmp_path, rng):
         save_model(_model(rng), tmp_path)
 
 
-def test_shipped_model_loads_lazily():
-    import subprocess
-    import sys
-
-    code = (
-        "import sys, handwriting; assert 'torch' not in sys.modules; "
-        "m = handwriting.load_model(); import numpy as np; "
-        "print(m.arch, m.predict_trajectories(np.zeros((2, 40, 40), np.float32)).shape)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["cimednet", "(2,", "301,", "2)"]
-
-
 # ------------------------------------------------------------------------------------ style codes
 
 
