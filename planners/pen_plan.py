@@ -8,7 +8,10 @@ The plan is a polyline of waypoints in the world frame:
 
 * an optional start (the pen tip at the robot's home pose), a straight move to a point
   ``approach_m`` above the first stroke's start and a straight descent onto the paper;
-* each stroke on the paper (``pen_down``), resampled by arc length every ``spacing_m``;
+* each stroke on the paper (``pen_down``), resampled by arc length every ``spacing_m`` along a
+  quintic smoothing spline that stays within ``smoothing_m`` (10 um) of every input sample (a
+  curve without the curvature jumps of a piecewise-cubic interpolant, whose joint-space image
+  would need jerk-limited slow-downs at every sample; PCHIP with ``smoothing_m = 0``);
 * between strokes a smooth pen-up hop (a cubic Bezier that leaves and meets the paper
   vertically and peaks ``lift_m`` above it);
 * a straight lift of ``lift_m`` after the last stroke.
@@ -21,11 +24,13 @@ strokes (every waypoint where the resampled stroke turns more than ``corner_angl
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
+from scipy.interpolate import PchipInterpolator, splev, splprep
 
 from planners.errors import InvalidPathError, OutsideAreaError
 from robots.registry import WritingArea
@@ -149,12 +154,21 @@ class PlacementSettings:
         A stroke waypoint where the path turns more than this is a corner (a break).
     margin_m : float
         Strokes must stay this far inside the writing area's edges (m).
+    smoothing_m : float
+        The stroke through its samples is a quintic smoothing spline within this distance (m)
+        of every sample (the smoothest such spline up to a bisection of FITPACK's smoothing
+        factor); 0: the PCHIP interpolant (C1 only).
     """
 
     spacing_m: float = 0.5e-3
     up_spacing_m: float = 2.0e-3
     corner_angle_deg: float = 35.0
     margin_m: float = 0.0
+    smoothing_m: float = 1e-5
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.smoothing_m) and self.smoothing_m >= 0.0):
+            raise InvalidPathError(f"stroke smoothing must be a non-negative number of m, got {self.smoothing_m!r}")
 
 
 def validate_strokes(strokes_px: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -252,8 +266,56 @@ def _dedupe(p: np.ndarray, tol: float) -> np.ndarray:
     return p[keep]
 
 
-def _resample_stroke(uv: np.ndarray, spacing: float) -> np.ndarray:
-    """Smooth (PCHIP over chord length) resampling of a 2-D stroke every ~``spacing`` m."""
+_QUINTIC = 5
+_SEARCH = 5
+
+
+def _smoothing_spline(uv: np.ndarray, chord: np.ndarray, tol: float) -> Callable[[np.ndarray], np.ndarray] | None:
+    """A quintic smoothing spline (FITPACK ``splprep`` over chord length ``chord`` (M,), m) of
+    ``uv`` (M, 2) within ``tol`` (m) of every sample, as a function of chord length (N,) ->
+    (N, 2); None when FITPACK fails or warns.
+
+    The smoothing factor ``s`` (the sum of squared distances FITPACK allows) starts at
+    ``M tol^2 / 20`` (where the handwriting strokes measured come out near ``tol``); the largest
+    distance grows about as ``sqrt(s)``, so ``s`` is rescaled by
+    ``(0.85 tol / distance)^2`` at most ``_SEARCH`` times and the smoothest fit within ``tol``
+    kept (the interpolating quintic, ``s = 0``, when none is)."""
+    u = chord / chord[-1]
+
+    def fit(s: float) -> tuple[Any, float] | None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            try:
+                tck, _ = splprep([uv[:, 0], uv[:, 1]], u=u, s=s, k=_QUINTIC)
+            except (ValueError, RuntimeWarning, TypeError):
+                return None
+        dev = float(np.max(np.hypot(*(np.column_stack(splev(u, tck)) - uv).T)))
+        return tck, dev
+
+    s = len(uv) * tol * tol / 20.0
+    best: tuple[Any, float, float] | None = None  # (tck, distance, s) of the smoothest fit within tol
+    for _ in range(_SEARCH):
+        got = fit(s)
+        if got is None:
+            break
+        if got[1] <= tol and (best is None or s > best[2]):
+            best = (got[0], got[1], s)
+            if got[1] >= 0.7 * tol:
+                break
+        s *= min(max((0.85 * tol / max(got[1], 1e-15)) ** 2, 1.0 / 16.0), 4.0)
+    if best is None:
+        got = fit(0.0)
+        if got is None:
+            return None
+        best = (got[0], got[1], 0.0)
+    tck = best[0]
+    return lambda c: np.column_stack(splev(np.asarray(c, float) / chord[-1], tck))
+
+
+def _resample_stroke(uv: np.ndarray, spacing: float, smoothing: float = 0.0) -> np.ndarray:
+    """Smooth resampling of a 2-D stroke every ~``spacing`` m: along a quintic smoothing spline
+    within ``smoothing`` m of every sample (:func:`_smoothing_spline`; strokes of more than
+    five samples), else PCHIP over chord length."""
     uv = _dedupe(uv, 1e-9)
     if len(uv) == 1:
         return uv
@@ -262,7 +324,9 @@ def _resample_stroke(uv: np.ndarray, spacing: float) -> np.ndarray:
         n = max(2, int(math.ceil(chord[-1] / spacing)) + 1)
         w = np.linspace(0.0, 1.0, n)[:, None]
         return (1 - w) * uv[0] + w * uv[1]
-    f = PchipInterpolator(chord, uv, axis=0)
+    f = _smoothing_spline(uv, chord, smoothing) if smoothing > 0.0 and len(uv) > _QUINTIC else None
+    if f is None:
+        f = PchipInterpolator(chord, uv, axis=0)
     # Arc length of the smooth curve, then uniform samples along it.
     dense_n = max(4 * len(uv), int(math.ceil(chord[-1] / (0.25 * spacing))) + 1)
     u = np.linspace(0.0, chord[-1], dense_n)
@@ -409,7 +473,7 @@ def _strokes_in_world(
     strokes_w = []
     corner_sets = []
     for uv in uv_strokes:
-        r = _resample_stroke(uv, settings.spacing_m)
+        r = _resample_stroke(uv, settings.spacing_m, settings.smoothing_m)
         corner_sets.append(_corners(r, angle))
         strokes_w.append(origin + r[:, :1] * right + r[:, 1:2] * up)
     return strokes_w, corner_sets

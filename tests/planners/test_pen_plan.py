@@ -4,10 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.interpolate import PchipInterpolator
 
 from planners.demo_paths import demo_digit, random_stroke
 from planners.errors import InvalidPathError, OutsideAreaError
-from planners.pen_plan import PenPlan, PlacementSettings, digit_scale, place_on_paper, place_strokes
+from planners.pen_plan import (
+    PenPlan,
+    PlacementSettings,
+    _resample_stroke,
+    _smoothing_spline,
+    digit_scale,
+    place_on_paper,
+    place_strokes,
+    strokes_to_paper,
+)
 from robots.registry import WritingArea, get_robot
 
 AREA = get_robot("iiwa").writing_area
@@ -59,6 +69,40 @@ def test_resampling_spacing_and_shape(rng):
     )
     d = np.min(np.linalg.norm(w[:, None, :] - p[None, :, :], axis=2), axis=1)
     assert d.max() < 0.25e-3
+
+
+def _curvature(p: np.ndarray) -> np.ndarray:
+    """Signed curvature (1/m) of a planar polyline (N, >= 2) by central differences."""
+    d1 = np.gradient(p[:, :2], axis=0)
+    d2 = np.gradient(d1, axis=0)
+    return (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.linalg.norm(d1, axis=1) ** 3
+
+
+def test_strokes_are_smoothed_within_the_tolerance():
+    """A 20 mm line running into a half circle of 10 mm radius (the curvature jumps 0 -> 100 /m,
+    samples every 0.25 mm): the quintic smoothing spline passes within ``smoothing_m`` of every
+    sample and spreads the jump (the largest curvature change between waypoints measured 20 /m
+    against PCHIP's 42 /m); ``smoothing_m = 0`` is the PCHIP interpolant."""
+    line = np.column_stack([np.arange(0.0, 20.0, 0.25), np.zeros(80)])
+    a = np.arange(0.0, np.pi, 0.025)
+    stroke = np.r_[line, np.column_stack([20.0 + 10.0 * np.sin(a), 10.0 - 10.0 * np.cos(a)])] + 5.0
+    uv = strokes_to_paper([stroke], m_per_px=0.001)[0]
+    chord = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(uv, axis=0), axis=1))]
+    f = _smoothing_spline(uv, chord, 1e-5)
+    assert f is not None
+    dev = np.linalg.norm(f(chord) - uv, axis=1)
+    assert dev.max() <= 1e-5 and dev.max() > 2e-6  # it does smooth, up to the tolerance
+    jump, off = {}, {}
+    dense = PchipInterpolator(chord, uv, axis=0)(np.linspace(0.0, chord[-1], 40001))  # 1.3 um apart
+    for sm in (1e-5, 0.0):
+        p = place_strokes([stroke], area=AREA, m_per_px=0.001, settings=PlacementSettings(smoothing_m=sm))
+        jump[sm] = np.abs(np.diff(_curvature(p.stroke_points(0))[5:-5])).max()
+        r = _resample_stroke(uv, 0.5e-3, sm)
+        off[sm] = np.min(np.linalg.norm(r[:, None, :] - dense[None, :, :], axis=2), axis=1).max()
+    assert jump[1e-5] < 0.6 * jump[0.0]
+    assert off[0.0] < 1e-6 < off[1e-5] <= 1.5e-5  # smoothing 0: on the PCHIP curve
+    with pytest.raises(InvalidPathError, match="smoothing"):
+        PlacementSettings(smoothing_m=-1e-5)
 
 
 def test_pen_moves_approach_hop_and_lift():
