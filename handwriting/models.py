@@ -42,7 +42,6 @@ import torch
 from torch import nn
 
 from common.files import atomic_write
-from handwriting import dmp as dmpmod
 from handwriting.dmp import DMPConfig
 from handwriting.errors import ImageError, ModelError
 
@@ -52,11 +51,11 @@ from handwriting.inference import (
     IMAGE_SIZE,
     MODEL_FORMAT,
     PAPER_STYLE,
+    DMPPredictions,
     check_images,
     check_model_file,
     default_model_path,
     model_styles,
-    style_code,
 )
 from handwriting.scaling import N_OUT, ParamScaler
 
@@ -351,10 +350,12 @@ def count_parameters(net: nn.Module, trainable_only: bool = False) -> int:
 
 
 @dataclass
-class HandwritingModel:
+class HandwritingModel(DMPPredictions):
     """A trained network with everything needed to turn images into DMPs.
 
     Always in eval mode on the CPU. Build with :func:`load_model` or from training.
+    ``predict_dmp``, ``predict_trajectories`` and ``style_index`` come from
+    :class:`handwriting.inference.DMPPredictions` (shared with the NumPy model).
 
     Attributes
     ----------
@@ -395,17 +396,6 @@ class HandwritingModel:
         n = int(getattr(self.net, "n_styles", 0))
         self.styles, self.default_style = model_styles(self.styles, n, self.default_style)
 
-    def style_index(self, style: str | None = None) -> int | None:
-        """The code index of ``style`` (None: the default style); None for a model without styles.
-
-        Raises
-        ------
-        ModelError
-            An unknown style (the message lists the valid ones), or a named style for a model
-            without styles.
-        """
-        return style_code(self.styles, self.default_style, style)
-
     @torch.no_grad()
     def predict_scaled(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
         """(N, 40, 40) -> (N, 54) network outputs (scaled parameters); ``style`` as in :meth:`predict_dmp`."""
@@ -418,45 +408,6 @@ class HandwritingModel:
             out = self.net(xb) if k is None else self.net(xb, torch.full((len(xb),), k, dtype=torch.long))
             outs.append(out.double().numpy())
         return np.concatenate(outs) if outs else np.zeros((0, N_OUT))
-
-    def predict_dmp(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
-        """DMP parameters of each image.
-
-        Parameters
-        ----------
-        images : (N, 40, 40) float32 array (or one (40, 40) image)
-            Preprocessed network inputs (:func:`handwriting.preprocess`), white ink on black.
-        style : str, optional
-            The pen convention to write in, one of :attr:`styles` (None: :attr:`default_style`,
-            ``"human"`` for the shipped model: how people write; ``"paper"``: the paper's
-            generator). A model without styles takes None only.
-        batch_size : int
-            Images per forward pass.
-
-        Returns
-        -------
-        (N, 55) float64 array (or (55,) for one image) in network-input pixels, tau in s.
-
-        Raises
-        ------
-        ImageError
-            Wrong shape, NaN or infinite pixels.
-        ModelError
-            An unknown style (the message lists the valid ones).
-        """
-        single = np.ndim(images) == 2
-        p = self.scaler.unscale(self.predict_scaled(images, style, batch_size=batch_size), self.dmp_config)
-        return p[0] if single else p
-
-    def predict_trajectories(
-        self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024
-    ) -> np.ndarray:
-        """Pen paths of each image: (N, 40, 40) -> (N, 301, 2) pixel coordinates (x right, y down).
-
-        The DMP's accurate (RK4) roll-out at t_k = k tau / 300; (301, 2) for one (40, 40) image.
-        ``style`` as in :meth:`predict_dmp`.
-        """
-        return dmpmod.rollout(self.predict_dmp(images, style, batch_size=batch_size), self.dmp_config)
 
     @property
     def n_parameters(self) -> int:
