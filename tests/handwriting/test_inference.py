@@ -157,9 +157,11 @@ def test_large_batches_are_chunked(shipped, digits):
     np.testing.assert_allclose(out[-5:], m.predict_scaled(x[-5:]), rtol=0, atol=1e-13)
 
 
-def test_bad_inputs_and_styles(shipped):
-    m, _ = shipped
-    with pytest.raises(ImageError, match="shape"):
+@pytest.mark.parametrize("which", [0, 1], ids=["numpy", "torch"])
+def test_bad_inputs_and_styles(shipped, which):
+    """Both models refuse the same bad batches and styles (one check_images, one style_code)."""
+    m = shipped[which]
+    with pytest.raises(ImageError, match="shape .*40, 40"):
         m.predict_dmp(np.zeros((2, 28, 28), np.float32))
     bad = np.zeros((1, 40, 40), np.float32)
     bad[0, 3, 3] = np.nan

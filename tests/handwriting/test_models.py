@@ -143,16 +143,6 @@ def test_save_load_round_trip_identical_predictions(tmp_path, rng, arch, kw):
     assert os.stat(path).st_mode & 0o044  # readable by others, like any file
 
 
-def test_predict_refuses_bad_batches(rng):
-    m = _model(rng)
-    with pytest.raises(ImageError, match="40, 40"):
-        m.predict_dmp(np.zeros((2, 28, 28), np.float32))
-    bad = np.zeros((1, 40, 40), np.float32)
-    bad[0, 0, 0] = np.nan
-    with pytest.raises(ImageError, match="NaN"):
-        m.predict_dmp(bad)
-
-
 def test_load_model_errors(tmp_path):
     with pytest.raises(ModelError, match="does not exist") as ei:
         load_model(tmp_path / "nope.pt")
