@@ -165,10 +165,10 @@ def name_items(images: Sequence[Path]) -> list[Item]:
 
 def check_out_dir(out: Path) -> None:
     """Refuse an output folder that is a file or cannot be created or written (nothing written)."""
-    from handwriting.pipeline import _check_out_dir
+    from handwriting.stages import check_out_dir as check_run_out_dir
 
     try:
-        _check_out_dir(out)
+        check_run_out_dir(out)
     except OutputError as exc:
         raise BatchUsageError(str(exc)) from None
 
@@ -176,7 +176,7 @@ def check_out_dir(out: Path) -> None:
 def check_settings(settings: BatchSettings) -> None:
     """Refuse bad settings before any work (an unknown robot or style, a bad rate)."""
     from handwriting.inference import HUMAN_STYLE, PAPER_STYLE
-    from handwriting.pipeline import check_settings as check_run
+    from handwriting.stages import check_settings as check_run
     from robots.registry import get_robot
 
     if settings.style is not None and settings.style not in (HUMAN_STYLE, PAPER_STYLE):
