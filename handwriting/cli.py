@@ -166,7 +166,7 @@ def _cmd_batch(argv: Sequence[str]) -> int:
 
 
 def _cmd_evaluate(argv: Sequence[str]) -> int:
-    from handwriting.evaluate import cli_evaluate
+    from handwriting.evaluate_cli import cli_evaluate
 
     return cli_evaluate(argv, _Parser)
 

@@ -29,14 +29,14 @@
   style on the five synthetic sets (their pen paths follow the paper's generator) and for its
   default style (``"human"`` for the shipped model) on real handwriting, unless a style is
   given; every result says which style it used (None for a model without styles).
+
+The command line (``handwrite evaluate``: options, the run, the printed report, ``--record``) is
+:mod:`handwriting.evaluate_cli`.
 """
 
 from __future__ import annotations
 
-import json
-import os
 import sys
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,9 +47,7 @@ import numpy as np
 from common.dtw import dtw_cost, dtw_cost_reference
 from common.files import atomic_write
 from common.polyline import resample_arclength
-from handwriting import argtypes
-from handwriting.errors import DatasetError, OutputError
-from handwriting.outpaths import check_output_file
+from handwriting.errors import DatasetError
 from handwriting.variants import ALL_VARIANTS, HUMAN_VARIANT, VARIANTS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -76,7 +74,6 @@ __all__ = [
     "draw_examples",
     "format_table",
     "results_json",
-    "cli_evaluate",
 ]
 
 HUMAN_SET = HUMAN_VARIANT
@@ -120,30 +117,17 @@ def _predict(model: Any, x: np.ndarray, style: str | None) -> np.ndarray:
     return model.predict_trajectories(x) if style is None else model.predict_trajectories(x, style)
 
 
-# Table 1 of the paper (pixels, mean and std): trained on clean s-MNIST only.
-PAPER_TABLE1: dict[str, dict[str, tuple[float, float]]] = {
-    "IMEDNet": {
-        "s-mnist": (0.22, 0.08),
-        "awgn-19.0": (0.56, 0.20),
-        "awgn-9.5": (1.66, 0.60),
-        "mb": (0.35, 0.15),
-        "rc-awgn": (2.32, 0.77),
-    },
-    "CIMEDNet frozen": {
-        "s-mnist": (0.26, 0.10),
-        "awgn-19.0": (0.54, 0.20),
-        "awgn-9.5": (1.48, 0.55),
-        "mb": (0.47, 0.25),
-        "rc-awgn": (2.19, 0.76),
-    },
-    "CIMEDNet end-to-end": {
-        "s-mnist": (0.19, 0.08),
-        "awgn-19.0": (0.36, 0.14),
-        "awgn-9.5": (1.02, 0.45),
-        "mb": (0.36, 0.12),
-        "rc-awgn": (1.93, 0.66),
-    },
+# Table 1 of the paper (pixels, mean and std): trained on clean s-MNIST only. One row per model,
+# one (mean, std) per test set in the order of VARIANTS (the paper's column order).
+_PAPER_ROWS: dict[str, tuple[tuple[float, float], ...]] = {
+    "IMEDNet": ((0.22, 0.08), (0.56, 0.20), (1.66, 0.60), (0.35, 0.15), (2.32, 0.77)),
+    "CIMEDNet frozen": ((0.26, 0.10), (0.54, 0.20), (1.48, 0.55), (0.47, 0.25), (2.19, 0.76)),
+    "CIMEDNet end-to-end": ((0.19, 0.08), (0.36, 0.14), (1.02, 0.45), (0.36, 0.12), (1.93, 0.66)),
 }
+PAPER_TABLE1: dict[str, dict[str, tuple[float, float]]] = {
+    model: dict(zip(VARIANTS, row, strict=True)) for model, row in _PAPER_ROWS.items()
+}
+"""``{model: {test set: (mean, std)}}``, px: Table 1 of the paper."""
 
 
 def paper_best(variant: str) -> float:
@@ -510,198 +494,3 @@ def results_json(results: dict[str, SetResult]) -> dict:
     """The ``handwrite evaluate --json`` object: ``{set: {"mean", "std", "n", "style", "per_digit", "paper"}}``
     (real handwriting rows also ``"mode"``, no ``"paper"``)."""
     return {name: r.to_dict() for name, r in results.items()}
-
-
-# --------------------------------------------------------------------------------------------
-# Command line
-# --------------------------------------------------------------------------------------------
-
-
-def _sets_arg(text: str) -> list[str]:
-    import argparse
-
-    names = [t.strip() for t in text.split(",") if t.strip()]
-    if not names:
-        raise argparse.ArgumentTypeError(
-            f"expected a comma-separated list of test sets, got {text!r} (choose from {', '.join(TEST_SETS)})"
-        )
-    bad = [n for n in names if n not in TEST_SETS]
-    if bad:
-        raise argparse.ArgumentTypeError(
-            f"unknown test set{'s' if len(bad) > 1 else ''} {', '.join(map(repr, bad))} "
-            f"(choose from {', '.join(TEST_SETS)})"
-        )
-    return names
-
-
-def evaluate_parser(parser_cls: type) -> Any:
-    p = parser_cls(
-        prog="handwrite evaluate",
-        description="Measure a model with the paper's DTW measure on the five test sets, generated fresh "
-        "from a seed (Table 1), optionally on real hand-traced digits.",
-    )
-    p.add_argument("--model", type=Path, default=None, help="model file (default: the shipped model)")
-    p.add_argument(
-        "--per-digit", type=argtypes.positive_int, default=300, help="test samples per digit and set (default 300)"
-    )
-    p.add_argument(
-        "--seed",
-        type=argtypes.seed,
-        default=DEFAULT_EVAL_SEED,
-        help=f"seed of the test sets (default {DEFAULT_EVAL_SEED})",
-    )
-    p.add_argument(
-        "--sets",
-        type=_sets_arg,
-        default=list(VARIANTS),
-        help=f"comma-separated test sets (default the paper's five; also {HUMAN_SET!r}: synthetic digits "
-        "drawn the way people write, in the model's human style)",
-    )
-    p.add_argument("--real", type=Path, default=None, help="also measure on a hand-traced digit file (.npz)")
-    p.add_argument(
-        "--real-mode",
-        choices=(*REAL_MODE_GROUPS, *REAL_MODES),
-        default="trace",
-        help="trace (default): through handwriting.trace, the product's image-to-path step, with and "
-        "without shape refinement (rows 'handtraced-trace', 'handtraced-trace-norefine'); preprocess: "
-        "the network on handwriting.preprocess's input (row 'handtraced'); pad: on the zero-padded "
-        "image (row 'handtraced-pad'); both: preprocess and pad; all: every row",
-    )
-    p.add_argument(
-        "--style",
-        default=None,
-        help="style code for every row (default: 'paper' on the five sets, 'human' on the human set, the "
-        "model's default style ('human' for the shipped model) on --real; a model without styles takes none)",
-    )
-    p.add_argument(
-        "--refine",
-        action="store_true",
-        help="refine the DMPs of the --sets rows on their images' ink too, as handwriting.trace does "
-        "(the --real trace rows say themselves whether they are refined)",
-    )
-    p.add_argument(
-        "--figure", type=Path, default=None, help="write example predictions as a PNG (like the paper's Fig. 3)"
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument(
-        "--record",
-        action="store_true",
-        help="store the results in the model file's metrics (rewritten atomically; weights unchanged)",
-    )
-    p.add_argument("--threads", type=argtypes.positive_int, default=None, help="torch threads (default min(2, CPUs))")
-    p.add_argument("--debug", action="store_true")
-    return p
-
-
-def training_seeds(model: HandwritingModel, variant: str = "s-mnist") -> set[int]:
-    """Seeds of the ``variant`` data a model was trained on, from its file's description."""
-    out: set[int] = set()
-    for src in (model.info.get("data") or {}).get("sources", []):
-        if src.get("variant", src.get("generated")) == variant and src.get("seed") is not None:
-            out.add(int(src["seed"]))
-    return out
-
-
-def record_results(
-    model: HandwritingModel,
-    path: Path | str | None,
-    results: dict[str, SetResult],
-    *,
-    per_digit: int,
-    seed: int,
-) -> Path:
-    """Store ``results`` under ``info["metrics"]["evaluation"]`` of the model file at ``path``
-    (None: the shipped file) and rewrite it atomically. Each row keeps its mean, std, n, style,
-    per-digit means and (real handwriting) mode."""
-    from handwriting.models import default_model_path, save_model
-
-    target = Path(path) if path is not None else default_model_path()
-    metrics = dict(model.info.get("metrics") or {})
-    ev = {name: r.to_dict(paper=False) for name, r in results.items()}
-    metrics["evaluation"] = {
-        "measure": "paper's DTW: accumulated cost / (N + M), px",
-        "test_sets": f"handwrite evaluate: make_dataset(variant, per_digit={per_digit}, seed={seed})",
-        "real_modes": [r.mode for r in results.values() if r.mode is not None],
-        "results": ev,
-    }
-    model.info = {**model.info, "metrics": metrics}
-    return save_model(model, target)
-
-
-def _check_png_target(path: Path) -> None:
-    if path.suffix.lower() != ".png":
-        raise OutputError(
-            f"figure path {str(path)!r}: the figure is a PNG, so its name must end in .png "
-            f"(got {path.suffix or 'no suffix'!r})"
-        )
-    check_output_file(path, "figure path", parent_must_exist=True)
-
-
-def cli_evaluate(argv: Sequence[str], parser_cls: type) -> int:
-    """``handwrite evaluate``: returns the exit status (errors raise typed exceptions)."""
-    args = evaluate_parser(parser_cls).parse_args(list(argv))
-    if args.figure is not None:
-        _check_png_target(args.figure)
-    if args.real is not None and not args.real.is_file():
-        raise DatasetError(f"traced-digit file {str(args.real)!r} does not exist")
-    import torch
-
-    torch.set_num_threads(args.threads or max(1, min(2, os.cpu_count() or 1)))
-    from handwriting.models import load_model
-    from handwriting.progress import Progress
-
-    model = load_model(args.model)
-    if args.style is not None:
-        model.style_index(args.style)  # an unknown style fails before any work
-    modes = list(REAL_MODE_GROUPS.get(args.real_mode, (args.real_mode,)))
-    for v in ("s-mnist", HUMAN_SET):
-        if v in args.sets and args.seed in training_seeds(model, v):
-            print(
-                f"handwrite: warning: seed {args.seed} also generated this model's training digits; "
-                f"the {v} test set then repeats training samples",
-                file=sys.stderr,
-            )
-    t0 = time.perf_counter()
-    results: dict[str, SetResult] = {}
-    with Progress(len(args.sets) + (len(modes) if args.real is not None else 0), "evaluate") as bar:
-        for v in args.sets:
-            bar.set_postfix(v)
-            results.update(
-                evaluate_model(
-                    model, variants=[v], per_digit=args.per_digit, seed=args.seed, style=args.style, refine=args.refine
-                )
-            )
-            bar.update(1)
-        if args.real is not None:
-            for mode in modes:
-                bar.set_postfix(real_set_name(mode))
-                results[real_set_name(mode)] = evaluate_real(model, args.real, mode=mode, style=args.style)
-                bar.update(1)
-    seconds = time.perf_counter() - t0
-    if args.record:
-        record_results(model, args.model, results, per_digit=args.per_digit, seed=args.seed)
-    if args.figure is not None:
-        draw_examples(
-            model, args.figure, variants=args.sets, seed=args.seed, real=args.real, real_mode=modes[0], style=args.style
-        )
-    if args.json:
-        print(json.dumps(results_json(results), indent=2))
-    else:
-        src = args.model if args.model is not None else "shipped model"
-        styles = f", styles {', '.join(model.styles)} (default {model.default_style})" if model.styles else ""
-        print(
-            f"model: {src} ({model.arch}, {model.n_parameters} parameters{styles}); test sets: {args.per_digit} per digit, seed {args.seed}"
-        )
-        print("paper's DTW measure (accumulated cost / (N + M)), pixels")
-        print(format_table(results))
-        for r in results.values():
-            if r.mode is None:
-                continue
-            per = ", ".join(f"{k}: {x:.2f}" for k, x in r.per_digit.items())
-            style = f", style {r.style}" if r.style is not None else ""
-            print(
-                f"real handwriting ({r.mode}{style}{', refined' if r.refined else ''}, MNIST px): "
-                f"{r.mean:.3f} +- {r.std:.3f}; per digit {per}"
-            )
-        print(f"evaluated in {seconds:.1f} s" + (f"; figure {args.figure}" if args.figure is not None else ""))
-    return 0
