@@ -247,11 +247,6 @@ def _openblas_threads(n: int) -> bool:
     return done
 
 
-def _warm_images() -> None:
-    """Import the image code and run it once on a tiny page (first-call initialisation)."""
-    stages.warm_images(Pipeline.preprocess)
-
-
 def _set_up(job: Job, pipeline: Pipeline | None, clock: StageClock) -> Pipeline:
     """The run's :class:`Pipeline`: ``pipeline`` when one is ready (its setup is then not part
     of the run: ``setup`` is 0), else one built now; with the simulator of the run's controller."""
