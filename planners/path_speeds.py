@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -29,6 +29,9 @@ __all__ = [
     "constant_bound",
     "tip_speed_bound",
     "toppra_speeds",
+    "reachability_speeds",
+    "path_speeds",
+    "SpeedSolver",
     "time_law",
     "trapezoid",
     "straight_bounds",
@@ -128,6 +131,162 @@ def toppra_speeds(
     sd = np.maximum(np.asarray(sd, float), 0.0)
     sd[0] = sd[-1] = 0.0
     return sd
+
+
+def reachability_speeds(
+    path: CubicSpline,
+    grid: np.ndarray,
+    vl: np.ndarray,
+    al: np.ndarray,
+    n_waypoints: int,
+    speed_bound: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> np.ndarray:
+    """TOPP-RA's time-optimal rest-to-rest path speeds (N,) on ``grid`` (N,), computed here.
+
+    The same problem as :func:`toppra_speeds` (the reachability analysis of Pham & Pham 2018:
+    the joint velocity limits ``vl`` (n,) as bounds on ``x = sd^2`` at every grid point, the
+    acceleration limits ``al`` (n,) on ``q'(s) u + q''(s) x`` with toppra's interpolation
+    discretisation, i.e. at both ends of every interval with ``x_{i+1} = x_i + 2 d_i u_i``,
+    ``speed_bound`` as ``x <= bound^2``), solved with the structure of these constraints
+    instead of a general 2-D LP per stage:
+
+    * every constraint row bounds ``u`` between two parallel lines ``-r - w x <= u <= r - w x``;
+      the largest ``x`` at which all these bands overlap (and ``x_{i+1} >= 0`` can be reached)
+      is computed for all stages at once (:func:`_static_bound`);
+    * the backward pass (controllable sets ``[0, K_i]``: 0 is always controllable, so only the
+      upper ends) is ``K_i = min(X_i, min_p (g_p K_{i+1} + h_p))``, the pairs of the lower
+      lines with the reach ``u <= (K_{i+1} - x) / (2 d_i)``;
+    * the forward pass takes the largest ``u`` that stays in the next controllable set.
+
+    Only the two scalar recursions are sequential (plain floats). Tested against toppra's
+    seidel solver (the durations agree to 1e-6).
+
+    Raises
+    ------
+    LimitsError
+        No controllable profile (the limits leave the piece no feasible speed).
+    """
+    grid = np.asarray(grid, float)
+    r, w, x_max = _rows(path, grid, vl, al, speed_bound)
+    d2 = 2.0 * np.diff(grid)
+    K = _controllable(r, w, x_max, d2)
+    x = _forward(r, w, K, d2)
+    if not np.all(np.isfinite(x)):
+        raise LimitsError(
+            f"TOPP-RA found no time parameterisation within the joint limits for a piece of {n_waypoints} waypoints"
+        )
+    sd = np.sqrt(np.maximum(x, 0.0))
+    sd[0] = sd[-1] = 0.0
+    return sd
+
+
+def _rows(
+    path: CubicSpline,
+    grid: np.ndarray,
+    vl: np.ndarray,
+    al: np.ndarray,
+    speed_bound: Callable[[np.ndarray], np.ndarray] | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The acceleration rows of every stage as bands ``-r - w x <= u <= r - w x`` (N-1, 2n) each,
+    and the static bound on ``x`` (N,) (velocity, speed bound, rows without ``u``, the overlap
+    of all bands, the reach of ``x_{i+1} >= 0``)."""
+    d1, dd = path(grid, 1), path(grid, 2)  # (N, n)
+    h2 = 2.0 * np.diff(grid)[:, None]
+    cu = np.concatenate([d1[:-1], d1[1:] + h2 * dd[1:]], axis=1)  # at s_i, and at s_{i+1} via x + 2 d u
+    cx = np.concatenate([dd[:-1], dd[1:]], axis=1)
+    lim = np.concatenate([al, al])[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_max = np.min(np.where(d1 != 0.0, (vl / np.abs(d1)) ** 2, np.inf), axis=1)
+        moving = np.abs(cu) > 1e-12 * (np.abs(cx) + 1.0)
+        r = np.where(moving, lim / np.abs(cu), np.inf)
+        w = np.where(moving, cx / cu, 0.0)
+        still = np.where(moving | (cx == 0.0), np.inf, lim / np.abs(cx))  # |cx x| <= a
+    stage = np.minimum(still.min(axis=1), _static_bound(r, w, h2[:, 0]))
+    x_max[:-1] = np.minimum(x_max[:-1], stage)
+    if speed_bound is not None:
+        x_max = np.minimum(x_max, np.asarray(speed_bound(grid), float) ** 2)
+    return r, w, x_max
+
+
+def _static_bound(r: np.ndarray, w: np.ndarray, h2: np.ndarray) -> np.ndarray:
+    """Per stage (N-1,), the largest ``x >= 0`` where every lower line ``-r_p - w_p x`` stays
+    under every upper line ``r_q - w_q x`` and under nothing that ``u >= -x / h2`` (``x_{i+1} >=
+    0``) forbids: ``(w_q - w_p) x <= r_p + r_q`` and ``(w_q - 1 / h2) x <= r_q``."""
+    fin = np.isfinite(r)
+    rr = np.where(fin, r, 0.0)
+    ww = np.where(fin, w, 0.0)
+    slope = ww[:, None, :] - ww[:, :, None]  # [i, p, q] = w_q - w_p
+    both = fin[:, :, None] & fin[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pair = np.where(both & (slope > 0.0), (rr[:, :, None] + rr[:, None, :]) / slope, np.inf)
+        c = ww - 1.0 / h2[:, None]
+        reach = np.where(fin & (c > 0.0), rr / c, np.inf)
+    return np.minimum(pair.min(axis=(1, 2)), reach.min(axis=1))
+
+
+def _controllable(r: np.ndarray, w: np.ndarray, x_max: np.ndarray, h2: np.ndarray) -> np.ndarray:
+    """Upper ends ``K`` (N,) of the controllable sets ``[0, K_i]`` (``K_{N-1} = 0``: at rest)."""
+    k = 1.0 / h2[:, None] - w  # lower line -r - w x <= (K - x) / h2  <=>  k x <= K / h2 + r
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ok = np.isfinite(r) & (k > 0.0)
+        g = np.where(ok, 1.0 / (h2[:, None] * k), 0.0).tolist()
+        h = np.where(ok, r / k, np.inf).tolist()
+    xm = x_max.tolist()
+    n = len(xm)
+    K = [0.0] * n
+    nxt = 0.0
+    for i in range(n - 2, -1, -1):
+        best = xm[i]
+        for gp, hp in zip(g[i], h[i]):
+            v = gp * nxt + hp
+            if v < best:
+                best = v
+        nxt = K[i] = best if best > 0.0 else 0.0
+    return np.asarray(K)
+
+
+def _forward(r: np.ndarray, w: np.ndarray, K: np.ndarray, h2: np.ndarray) -> np.ndarray:
+    """The greedy forward pass from rest: the largest ``u`` under every upper line
+    ``r - w x`` that keeps ``x_{i+1}`` in ``[0, K_{i+1}]``; returns ``x`` (N,)."""
+    rl = r.tolist()
+    wl = w.tolist()
+    Kl = K.tolist()
+    hl = h2.tolist()
+    n = len(Kl)
+    x = [0.0] * n
+    xi = 0.0
+    for i in range(n - 1):
+        u = (Kl[i + 1] - xi) / hl[i]
+        for rq, wq in zip(rl[i], wl[i]):
+            v = rq - wq * xi
+            if v < u:
+                u = v
+        xn = xi + hl[i] * u
+        xi = x[i + 1] = 0.0 if xn < 0.0 else (Kl[i + 1] if xn > Kl[i + 1] else xn)
+    return np.asarray(x)
+
+
+SpeedSolver = Literal["reachability", "toppra"]
+"""``"reachability"``: :func:`reachability_speeds` (the default); ``"toppra"``: the toppra library."""
+
+
+def path_speeds(
+    path: CubicSpline,
+    grid: np.ndarray,
+    vl: np.ndarray,
+    al: np.ndarray,
+    n_waypoints: int,
+    speed_bound: Callable[[np.ndarray], np.ndarray] | None = None,
+    solver: SpeedSolver = "reachability",
+) -> np.ndarray:
+    """TOPP-RA's time-optimal rest-to-rest path speeds (N,) on ``grid`` along ``path`` by
+    ``solver`` (see :func:`reachability_speeds` and :func:`toppra_speeds`)."""
+    if solver == "reachability":
+        return reachability_speeds(path, grid, vl, al, n_waypoints, speed_bound)
+    if solver == "toppra":
+        tp = toppra.SplineInterpolator(path.x, path(path.x))
+        return toppra_speeds(tp, grid, vl, al, n_waypoints, speed_bound)
+    raise ValueError(f"unknown path-speed solver {solver!r} (choose from reachability, toppra)")
 
 
 def straight_bounds(

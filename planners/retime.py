@@ -38,7 +38,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from planners._toppra import toppra  # toppra without matplotlib (see there)
 from planners.errors import InvalidPathError, LimitsError
 from planners.ik import JointPath
 from planners.jerk import (
@@ -51,12 +50,13 @@ from planners.jerk import (
     time_scaled,
 )
 from planners.path_speeds import (
+    SpeedSolver,
     TipGain,
     constant_bound,
+    path_speeds,
     straight_bounds,
     time_law,
     tip_speed_bound,
-    toppra_speeds,
     trapezoid,
 )
 from planners.trajectory import JointTrajectory, TimedPiece
@@ -95,6 +95,10 @@ class RetimeSettings:
         Limit the jerk too (the robot's ``j_max``; :mod:`planners.jerk`). False: TOPP-RA's
         jerk-free, constant-acceleration plan.
     jerk : JerkSettings
+    solver : str
+        How TOPP-RA's problem is solved: ``"reachability"`` (:func:`planners.path_speeds.
+        reachability_speeds`, the default, about 3x faster) or ``"toppra"`` (the toppra library,
+        seidel solver); the same profiles to about 1e-5.
     """
 
     grid_per_interval: int = 3
@@ -107,6 +111,7 @@ class RetimeSettings:
     max_rescale: int = 3
     jerk_limit: bool = True
     jerk: JerkSettings = JerkSettings()
+    solver: SpeedSolver = "reachability"
 
 
 def _dense_ratio(
@@ -240,13 +245,13 @@ def _retime_piece(
     m = max(settings.grid_per_interval, int(math.ceil(settings.min_grid_intervals / (len(s) - 1))))
     frac = np.linspace(0.0, 1.0, m + 1)[:-1]
     grid = np.r_[(s[:-1, None] + np.diff(s)[:, None] * frac[None, :]).ravel(), s[-1]]
-    tp = toppra.SplineInterpolator(s, q)
+    solver = settings.solver
     speed_bound = tip_speed_bound(path, tip_speed_limit, tip_gain)
     scale = 1.0
     piece = None
     for it in range(settings.max_refine + settings.max_rescale + 1):
         bound = None if speed_bound is None else (lambda ss, f=speed_bound, k=scale: k * f(ss))
-        sd = toppra_speeds(tp, grid, v_max * scale, a_max * scale, len(s), bound)
+        sd = path_speeds(path, grid, v_max * scale, a_max * scale, len(s), bound, solver)
         t, sdd = time_law(grid, sd)
         piece = TimedPiece(t0=t0, t=t, s=grid, sd=sd, sdd=sdd, path=path, pen_down=pen_down)
         if j_max is not None and not settings.jerk.refine_free:
@@ -268,7 +273,7 @@ def _retime_piece(
     assert piece is not None
     if j_max is not None:  # on the jerk-free solve's grid (refined only with JerkSettings.refine_free)
         return _curve_jerk_piece(
-            tp, path, piece, v_max, a_max, j_max, speed_bound, tip_speed_limit, tip_gain, settings
+            path, piece, v_max, a_max, j_max, speed_bound, tip_speed_limit, tip_gain, settings
         ), piece.duration
     return piece, piece.duration
 
@@ -376,7 +381,6 @@ def _refuse_long(duration: float, free: TimedPiece, settings: JerkSettings) -> N
 
 
 def _curve_jerk_piece(
-    tp,
     path: CubicSpline,
     free: TimedPiece,
     v_max,
@@ -401,7 +405,7 @@ def _curve_jerk_piece(
         cap = np.minimum(cap, speed_bound(grid))
     sd = free.sd
     if np.any(sd > cap):
-        sd = toppra_speeds(tp, grid, v_max, a_max, len(path.x), constant_bound(cap))
+        sd = path_speeds(path, grid, v_max, a_max, len(path.x), constant_bound(cap), settings.solver)
     t, sdd = time_law(grid, sd)
     w = js.width_factor * filter_width(path, grid, sdd, j_max)
     _refuse_long(t[-1] + w, free, js)
@@ -416,7 +420,9 @@ def _curve_jerk_piece(
         w *= check.rj
     assert best is not None
     first = best
-    best = _local_slowdown(tp, path, free, grid, cap, sd, w, best, v_max, a_max, j_max, tip_speed_limit, tip_gain, js)
+    best = _local_slowdown(
+        path, free, grid, cap, sd, w, best, v_max, a_max, j_max, tip_speed_limit, tip_gain, js, settings.solver
+    )
     _, law, check = best
     if best is not first:
         # The locally slowed law has sharper acceleration peaks than a 1 kHz check resolves: its
@@ -469,7 +475,6 @@ def _lowered_cap(grid: np.ndarray, sd: np.ndarray, check: _Check, w: float) -> n
 
 
 def _local_slowdown(
-    tp,
     path: CubicSpline,
     free: TimedPiece,
     grid,
@@ -483,6 +488,7 @@ def _local_slowdown(
     tip_speed_limit,
     tip_gain,
     js: JerkSettings,
+    solver: SpeedSolver,
 ) -> tuple[float, CubicLaw, _Check]:
     """Local correction before the uniform stretch: where the filtered law passes a limit, the
     TOPP-RA speed is capped lower in that neighbourhood only (:func:`_lowered_cap`), TOPP-RA and
@@ -496,7 +502,7 @@ def _local_slowdown(
         cap = np.minimum(cap, _lowered_cap(grid, sd, check, w))
         if check.law_dominated and check.rj > js.target_ratio:
             w *= check.rj  # a jerk excess of the q' sddd term: a wider window (as in the first widening)
-        sd = toppra_speeds(tp, grid, v_max, a_max, len(path.x), constant_bound(cap))
+        sd = path_speeds(path, grid, v_max, a_max, len(path.x), constant_bound(cap), solver)
         t, sdd = time_law(grid, sd)
         law = filter_law(t, grid, sd, sdd, w)
         cost, check = _cost(law, path, free, v_max, a_max, j_max, js.check_rate_hz, tip_speed_limit, tip_gain, js)

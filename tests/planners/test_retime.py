@@ -128,7 +128,7 @@ def test_toppra_failure_is_a_limits_error(monkeypatch, planner_for):
     jp = planner.solver.solve(PenPlan.from_points(pts))
     monkeypatch.setattr(toppra.algorithm.TOPPRA, "compute_parameterization", lambda self, a, b: (None, None, None))
     with pytest.raises(LimitsError) as err:
-        retime(jp, spec)
+        retime(jp, spec, settings=RetimeSettings(solver="toppra"))
     assert err.value.exit_code == 3
 
 
