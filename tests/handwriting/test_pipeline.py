@@ -18,6 +18,7 @@ twice the measured figures (issue 5's bounds are looser: 0.5 mm rms, 2 mm max, 0
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -260,6 +261,33 @@ def test_same_seed_same_files(pipelines, tmp_path):
         assert (out / "path.csv").read_bytes() == (tmp_path / "out0" / "path.csv").read_bytes()
     assert reports[0] == reports[1]
     assert joints[0] == joints[1]
+
+
+def test_the_stages_one_by_one_give_the_run_s_report(pipelines, tmp_path):
+    """run() is the chain of handwriting.stages: called one by one (as a library would), the
+    typed values they pass on build the report the run wrote (timing apart) and hold the plan's
+    scale and digits; nothing is written by the stages before the writer."""
+    from handwriting import stages
+    from handwriting.report import build_report
+
+    example = Path(__file__).resolve().parents[2] / "examples" / "number2026.png"
+    cfg = RunConfig(example, robot="ur5e", out=tmp_path / "out", simulate=False, record=False)
+    ready = pipelines("ur5e")
+    written = run(cfg, pipeline=ready).report
+    clock = stages.StageClock(False)
+    job = stages.prepare(ready_for="ur5e", cfg=replace(cfg, out=tmp_path / "by-hand"))
+    read = stages.read_digits(job, clock, ready.preprocess)
+    predicted = stages.predict(job, ready, read, clock)
+    planned = stages.plan(job, ready.planner, predicted, clock)
+    assert stages.simulate(job, ready, planned, clock) is None  # --no-sim
+    measured = stages.measure(job, read, None, clock)
+    assert measured.whole is None and measured.digits is None
+    rep = build_report(job, ready.model.default_style, read, predicted, planned, None, measured, clock.timing())
+    assert not (tmp_path / "by-hand").exists()
+    assert read.inputs.shape == (4, 40, 40) and len(predicted.paths) == 4
+    assert planned.m_per_px * 1e3 == pytest.approx(written["mm_per_px"], rel=1e-12)
+    assert set(rep["timing_s"]) == set(written["timing_s"]) - {"total"}
+    assert {k: v for k, v in rep.items() if k != "timing_s"} == {k: v for k, v in written.items() if k != "timing_s"}
 
 
 def test_pipeline_for_another_robot_is_refused(pipelines, tmp_path):
