@@ -57,7 +57,7 @@ __all__ = [
     "default_weights_path",
     "NumpyNetwork",
     "NumpyModel",
-    "DMPPredictions",
+    "TrainedModel",
     "export_weights",
     "load_weights",
     "load_model",
@@ -151,16 +151,49 @@ def model_styles(styles: Sequence[str], n_codes: int, default_style: str | None)
     return names, default_style
 
 
-class DMPPredictions:
-    """The predictions both models make from their network's scaled outputs: :class:`NumpyModel`
-    and :class:`handwriting.models.HandwritingModel` provide :meth:`predict_scaled` and the
-    attributes ``scaler``, ``dmp_config``, ``styles`` and ``default_style``; the DMPs, the paths
-    and the style codes follow from them here, the same for both."""
+@dataclass
+class TrainedModel:
+    """What both models hold and predict: :class:`NumpyModel` and
+    :class:`handwriting.models.HandwritingModel` differ only in their network (``net``: NumPy or
+    torch) and its :meth:`predict_scaled`; the DMPs, the paths and the style codes follow from
+    it here, the same for both.
 
+    Attributes
+    ----------
+    net : the network (outputs 54 scaled parameters; ``n_styles`` style inputs, 0 without)
+    arch : str
+        ``"imednet"`` or ``"cimednet"``.
+    arch_kwargs : dict
+        Keyword arguments of the network's constructor.
+    scaler : ParamScaler
+    dmp_config : DMPConfig
+    info : dict
+        Training data description, training settings and measured metrics (plain values).
+    styles : list of str
+        Names of the network's style codes, in code order (e.g. ``["paper", "human"]``); empty
+        for a network without a style input.
+    default_style : str, optional
+        The style used when a prediction names none (one of ``styles``; None without styles).
+
+    Raises
+    ------
+    ModelError
+        ``styles`` does not match the network's style input, repeats a name, or
+        ``default_style`` is not one of them (:func:`model_styles`).
+    """
+
+    net: Any
+    arch: str
+    arch_kwargs: dict
     scaler: ParamScaler
-    dmp_config: DMPConfig
-    styles: list[str]
-    default_style: str | None
+    dmp_config: DMPConfig = field(default_factory=DMPConfig)
+    info: dict = field(default_factory=dict)
+    styles: list[str] = field(default_factory=list)
+    default_style: str | None = None
+
+    def __post_init__(self) -> None:
+        n = int(getattr(self.net, "n_styles", 0))
+        self.styles, self.default_style = model_styles(self.styles, n, self.default_style)
 
     def predict_scaled(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
         """(N, 40, 40) -> (N, 54) network outputs (scaled parameters), float64."""
@@ -218,11 +251,11 @@ class DMPPredictions:
 
 
 @dataclass
-class NumpyModel(DMPPredictions):
+class NumpyModel(TrainedModel):
     """A trained network with everything needed to turn images into DMPs, without torch.
 
     The prediction methods are those of :class:`handwriting.models.HandwritingModel` (the same
-    :class:`DMPPredictions`; same shapes, units and errors). Build with :func:`load_model`.
+    :class:`TrainedModel`; same shapes, units and errors). Build with :func:`load_model`.
 
     Attributes
     ----------
@@ -240,17 +273,7 @@ class NumpyModel(DMPPredictions):
     """
 
     net: NumpyNetwork
-    arch: str
-    arch_kwargs: dict
-    scaler: ParamScaler
-    dmp_config: DMPConfig = field(default_factory=DMPConfig)
-    info: dict = field(default_factory=dict)
-    styles: list[str] = field(default_factory=list)
-    default_style: str | None = None
     source: dict = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        self.styles, self.default_style = model_styles(self.styles, self.net.n_styles, self.default_style)
 
     def predict_scaled(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
         """(N, 40, 40) -> (N, 54) network outputs (scaled parameters), float64."""

@@ -33,7 +33,7 @@ names and default, a description of the training data and the measured metrics.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -51,11 +51,10 @@ from handwriting.inference import (
     IMAGE_SIZE,
     MODEL_FORMAT,
     PAPER_STYLE,
-    DMPPredictions,
+    TrainedModel,
     check_images,
     check_model_file,
     default_model_path,
-    model_styles,
 )
 from handwriting.scaling import N_OUT, ParamScaler
 
@@ -350,30 +349,19 @@ def count_parameters(net: nn.Module, trainable_only: bool = False) -> int:
 
 
 @dataclass
-class HandwritingModel(DMPPredictions):
-    """A trained network with everything needed to turn images into DMPs.
+class HandwritingModel(TrainedModel):
+    """A trained network with everything needed to turn images into DMPs, in torch.
 
-    Always in eval mode on the CPU. Build with :func:`load_model` or from training.
-    ``predict_dmp``, ``predict_trajectories`` and ``style_index`` come from
-    :class:`handwriting.inference.DMPPredictions` (shared with the NumPy model).
+    Always in eval mode on the CPU. Build with :func:`load_model` or from training. The fields
+    (``arch``, ``arch_kwargs``, ``scaler``, ``dmp_config``, ``info``, ``styles``,
+    ``default_style``), their checks, ``predict_dmp``, ``predict_trajectories`` and
+    ``style_index`` are those of :class:`handwriting.inference.TrainedModel`, shared with the
+    NumPy model.
 
     Attributes
     ----------
     net : torch.nn.Module
         The network (outputs 54 scaled parameters).
-    arch : str
-        ``"imednet"`` or ``"cimednet"``.
-    arch_kwargs : dict
-        Keyword arguments of the network's constructor.
-    scaler : ParamScaler
-    dmp_config : DMPConfig
-    info : dict
-        Training data description, training settings and measured metrics (plain values).
-    styles : list of str
-        Names of the network's style codes, in code order (e.g. ``["paper", "human"]``); empty
-        for a network without a style input.
-    default_style : str, optional
-        The style used when a prediction names none (one of ``styles``; None without styles).
 
     Raises
     ------
@@ -383,18 +371,10 @@ class HandwritingModel(DMPPredictions):
     """
 
     net: nn.Module
-    arch: str
-    arch_kwargs: dict
-    scaler: ParamScaler
-    dmp_config: DMPConfig = field(default_factory=DMPConfig)
-    info: dict = field(default_factory=dict)
-    styles: list[str] = field(default_factory=list)
-    default_style: str | None = None
 
     def __post_init__(self) -> None:
         self.net.eval()
-        n = int(getattr(self.net, "n_styles", 0))
-        self.styles, self.default_style = model_styles(self.styles, n, self.default_style)
+        super().__post_init__()
 
     @torch.no_grad()
     def predict_scaled(self, images: np.ndarray, style: str | None = None, *, batch_size: int = 1024) -> np.ndarray:
