@@ -165,10 +165,10 @@ def name_items(images: Sequence[Path]) -> list[Item]:
 
 def check_out_dir(out: Path) -> None:
     """Refuse an output folder that is a file or cannot be created or written (nothing written)."""
-    from handwriting.stages import check_out_dir as check_run_out_dir
+    from handwriting.outpaths import check_output_folder
 
     try:
-        check_run_out_dir(out)
+        check_output_folder(out)
     except OutputError as exc:
         raise BatchUsageError(str(exc)) from None
 

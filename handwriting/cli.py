@@ -139,10 +139,11 @@ def _cmd_robots(argv: Sequence[str]) -> int:
 def _cmd_dataset(argv: Sequence[str]) -> int:
     args = _dataset_parser().parse_args(argv)
     from handwriting.datasets import make_dataset, preview_format, save_dataset_with_preview
+    from handwriting.outpaths import check_output_file
 
-    _check_output_file(args.out)
+    check_output_file(args.out)
     if args.preview is not None:
-        _check_output_file(args.preview)
+        check_output_file(args.preview)
         preview_format(args.preview)  # refuse an unsupported image type before the long work
     ds = make_dataset(args.variant, per_digit=args.per_digit, seed=args.seed, progress=True)
     save_dataset_with_preview(ds, args.out, args.preview)  # both files or neither
@@ -195,13 +196,6 @@ def _cmd_main(argv: Sequence[str]) -> int:
     result = run(cfg)
     print(result.summary())
     return 0
-
-
-def _check_output_file(path: Path) -> None:
-    """Refuse an output file path that is a folder or whose parent cannot be written."""
-    from handwriting.outpaths import check_output_file
-
-    check_output_file(path)
 
 
 COMMANDS = {

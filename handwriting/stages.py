@@ -13,9 +13,7 @@ toppra) is imported inside the stage that needs it.
 from __future__ import annotations
 
 import math
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -25,7 +23,7 @@ from typing import IO, TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from handwriting import progress
-from handwriting.errors import OutputError
+from handwriting.outpaths import check_output_folder
 
 if TYPE_CHECKING:
     from handwriting.images import Preprocessed
@@ -54,7 +52,6 @@ __all__ = [
     "simulate",
     "measure",
     "check_settings",
-    "check_out_dir",
     "height_range_mm",
     "digit_windows",
 ]
@@ -281,27 +278,6 @@ class Measured:
 # --------------------------------------------------------------------------------------------
 
 
-def check_out_dir(out: Path) -> None:
-    """Refuse an output path that is a file, or a folder that cannot be created or written.
-
-    Writability is tried, not inferred from permission bits (root ignores them; a read-only
-    file system does not): a temporary file is made and removed in the nearest existing folder.
-    """
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"output path {str(out)!r} is a file, expected a folder")
-    probe = out
-    while not probe.exists() and probe != probe.parent:
-        probe = probe.parent
-    if not probe.is_dir():
-        raise OutputError(f"cannot create output folder {str(out)!r}: {str(probe)!r} is not a folder")
-    try:
-        fd, name = tempfile.mkstemp(prefix=".handwrite-probe-", dir=probe)
-        os.close(fd)
-        os.unlink(name)
-    except OSError as exc:
-        raise OutputError(f"output folder {str(probe)!r} is not writable ({exc.strerror or exc})") from None
-
-
 def height_range_mm(spec: RobotSpec) -> tuple[float, float]:
     """The digit heights (mm) the robot can write: from :data:`MIN_HEIGHT_MM` to the height that
     fits :data:`FILL` of its writing area's height."""
@@ -344,7 +320,7 @@ def prepare(cfg: RunConfig, ready_for: str | None = None) -> Job:
         raise ValueError(f"the pipeline is built for {ready_for!r}, the run asks for {spec.name!r}")
     check_settings(cfg, spec)
     out_dir = cfg.out_dir()
-    check_out_dir(out_dir)
+    check_output_folder(out_dir)
     return Job(cfg, spec, out_dir)
 
 
