@@ -44,6 +44,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bench.timing import times_ms  # noqa: E402
+
 STAGES = ("imports", "setup", "preprocess", "predict", "ik", "retime", "simulate", "record", "measure", "write")
 RUN_IMPORTS = (
     "numpy",
@@ -239,14 +241,8 @@ def in_process(image: Path, robot: str, repeats: int, tmp: Path) -> dict[str, fl
 
 
 def _median_ms(fn, repeat: int) -> tuple[float, float]:
-    for _ in range(5):
-        fn()
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts) * 1e3, min(ts) * 1e3
+    ts = times_ms(fn, repeat)
+    return statistics.median(ts), min(ts)
 
 
 def image_to_path(repeat: int, tmp: Path) -> dict[str, float]:

@@ -13,7 +13,6 @@ import argparse
 import os
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import cv2
@@ -22,6 +21,7 @@ from PIL import Image
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.timing import times_ms  # noqa: E402
 from handwriting import images as I  # noqa: E402
 
 
@@ -44,13 +44,7 @@ def digit_photo(h: int, w: int, seed: int = 0) -> np.ndarray:
 
 
 def median_ms(fn, repeat: int) -> tuple[float, float, float]:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    a = np.array(times) * 1e3
+    a = np.array(times_ms(fn, repeat, warmup=1))
     return float(np.median(a)), float(np.quantile(a, 0.9)), float(a.min())
 
 
