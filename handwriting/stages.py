@@ -26,7 +26,7 @@ from handwriting import progress
 from handwriting.outpaths import check_output_folder
 
 if TYPE_CHECKING:
-    from handwriting.images import Preprocessed
+    from handwriting.image_settings import Preprocessed
     from handwriting.tracing import Traced
     from planners.pen_plan import PenPlan
     from planners.planner import Plan, Planner
