@@ -117,13 +117,21 @@ class TimedPiece:
             def cubic(x, k=slice(None)):
                 return x * (sd[k] + x * (0.5 * sdd[k] + x * sddd[k] / 6.0)) - d[k]
 
-            for _ in range(6):
+            # At a knot (d = 0) and at the end of the law (at rest: a multiple root there, where
+            # Newton would crawl) the answer is known.
+            end = sq >= self.s[-1]
+            tau[end] = h[end]
+            end |= d <= 0.0
+            tau[d <= 0.0] = 0.0
+            for _ in range(8):
                 f = cubic(tau)
+                if np.all(np.abs(f) <= tol):
+                    break
                 g = sd + tau * (sdd + 0.5 * sddd * tau)
                 with np.errstate(divide="ignore", invalid="ignore"):
                     nt = tau - f / g
-                tau = np.where(np.isfinite(nt), np.clip(nt, 0.0, h), tau)
-            left = np.flatnonzero(np.abs(cubic(tau)) > tol)
+                tau = np.where(np.isfinite(nt) & ~end, np.clip(nt, 0.0, h), tau)
+            left = np.flatnonzero((np.abs(cubic(tau)) > tol) & ~end)
             if len(left):  # the few Newton did not finish (near rest): bisection on those only
                 lo, hi = np.zeros(len(left)), h[left]
                 mid = 0.5 * (lo + hi)
