@@ -159,6 +159,7 @@ class JointPathSolver:
         self._lo = spec.q_lower.copy()
         self._hi = spec.q_upper.copy()
         self._n = plant.num_positions()
+        self._lam2 = self.settings.damping**2 * np.eye(6)
         # The fallback program: built once, bounds and cost updated per waypoint.
         ik = InverseKinematics(plant, with_joint_limits=True)
         self._ik = ik
@@ -225,18 +226,17 @@ class JointPathSolver:
 
     def _newton(self, q: np.ndarray, target: np.ndarray, max_iter: int) -> tuple[np.ndarray, np.ndarray, bool]:
         """Damped Newton steps toward ``target`` (6,); returns (q, residual (6,), converged)."""
-        s = self.settings
-        lam2 = s.damping**2 * np.eye(6)
+        tol = self.settings.tol_m
+        lam2 = self._lam2
+        plant, ctx, tip, p_T, world = self.plant, self._ctx, self._tip, self._p_T, self._world
         for _ in range(max_iter + 1):
-            e = target - self._fk2(q)
-            if np.abs(e).max() < s.tol_m:
+            e = target - self._fk2(q)  # sets q in the context
+            if -tol < e.min() and e.max() < tol:
                 return q, e, True
             if _ == max_iter:
                 break
-            J = self.plant.CalcJacobianTranslationalVelocity(
-                self._ctx, JacobianWrtVariable.kQDot, self._tip, self._p_T, self._world, self._world
-            )
-            q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + lam2, e), self._lo, self._hi)
+            J = plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kQDot, tip, p_T, world, world)
+            q = np.minimum(np.maximum(q + J.T @ np.linalg.solve(J @ J.T + lam2, e), self._lo), self._hi)
         return q, e, False
 
     def _snopt_solve(self, target: np.ndarray, q_ref: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -332,14 +332,15 @@ class JointPathSolver:
         q_prev = q0.copy()
         q_prev2 = q0.copy()
         breaks = set(int(b) for b in plan.breaks)
-        p_prev = self.tip_positions(q0)[0]
         s = self.settings
+        prev_points = np.vstack([self.tip_positions(q0), plan.points[:-1]])
+        max_steps = (s.max_step_rad + s.step_rad_per_m * np.linalg.norm(plan.points - prev_points, axis=1)).tolist()
+        lo, hi = self._lo, self._hi
         for k in range(K):
             # Linear extrapolation along a piece; restart from the last solution at breaks.
             guess = q_prev + (q_prev - q_prev2) if (k >= 2 and (k - 1) not in breaks) else q_prev
-            max_step = s.max_step_rad + s.step_rad_per_m * float(np.linalg.norm(plan.points[k] - p_prev))
-            p_prev = plan.points[k]
-            q, e, fb = self._solve_one(plan.points[k], np.clip(guess, self._lo, self._hi), q_prev, normal, k, max_step)
+            guess = np.minimum(np.maximum(guess, lo), hi)
+            q, e, fb = self._solve_one(plan.points[k], guess, q_prev, normal, k, max_steps[k])
             Q[k] = q
             resid[k] = e
             n_fb += fb
