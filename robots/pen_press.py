@@ -20,6 +20,7 @@ from scipy.interpolate import CubicSpline
 
 from robots.control_commands import press_profile, press_timing, swoop_offset, swoop_support
 from robots.measure import runs
+from robots.pen_lift import LiftTiming, lift_force, lift_timing, press_offset
 from robots.registry import RobotSpec
 from robots.scene import Scene
 from robots.sim_settings import SimSettings
@@ -38,6 +39,12 @@ _TOUCH_TARGET = 2.0
 _TOUCH_QUIET = 0.6
 _RELEASE_TARGET = 3.0
 _RELEASE_QUIET = 1.0
+# Pen lift (robots.pen_lift): where the contact force is to pass the ink threshold, in steps
+# before the first pen-down sample and after the last one; the arm's press is complete this long
+# before the release and starts back this long after the nib is retracted (s).
+_TOUCH_LOG = 1.5
+_RELEASE_LOG = -0.5
+_LIFT_MARGIN_S = 0.005
 
 
 class PenPress:
@@ -61,6 +68,47 @@ class PenPress:
         self._normal = np.asarray(spec.writing_area.normal, float)
         # Tip and pen top (flange) in the tip frame (z along the pen, away from the flange).
         self._p_T = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, -spec.pen.length_m]])
+        h = settings.holder
+        self.lift: LiftTiming | None = None
+        if h is not None and h.lift_force_n > 0.0:
+            self.lift = lift_timing(h, settings.contact, settings.pen_down_depth_m, settings.ink_force_n)
+
+    def _lift_events(self, pen: np.ndarray, times: np.ndarray) -> tuple[list[float], list[float]]:
+        """When the solenoid starts to let the nib go and to pull it back (s), per pen-down run:
+        so that the contact force passes the ink threshold midway between the two samples before
+        the first pen-down one (the force logged at a step is that of the state a step before)
+        and falls below it half a step after the last one."""
+        assert self.lift is not None
+        dt = self.settings.time_step_s
+        pieces = runs(pen)
+        release = [float(times[a]) - _TOUCH_LOG * dt - self.lift.touch_s for a, _ in pieces]
+        pull = [float(times[b - 1]) + _RELEASE_LOG * dt - self.lift.release_s for _, b in pieces]
+        return release, pull
+
+    def lift_forces(self, pen: np.ndarray, times: np.ndarray) -> np.ndarray | None:
+        """The pen lift's solenoid force (S,) N at ``times`` (None without a pen lift)."""
+        if self.lift is None:
+            return None
+        assert self.settings.holder is not None
+        release, pull = self._lift_events(pen, times)
+        return lift_force(times, pen, self.settings.holder, release, pull)
+
+    def _lift_commands(self, q: np.ndarray, pen: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The arm pressed ``pen_down_depth_m`` into the paper from before the nib's release to
+        after it is retracted again (:func:`robots.pen_lift.press_offset`), along
+        :meth:`press_direction`."""
+        assert self.lift is not None
+        s = self.settings
+        release, pull = self._lift_events(pen, times)
+        pieces = runs(pen)
+        q_cmd = q.copy()
+        lead = max(float(times[a]) - t for (a, _), t in zip(pieces, release)) + _LIFT_MARGIN_S
+        lag = max(t - float(times[b - 1]) for (_, b), t in zip(pieces, pull)) + self.lift.settle_s + _LIFT_MARGIN_S
+        o = press_offset(times, pen, s.pen_down_depth_m, s.lift_press_ramp_s, lead, lag)
+        for lo, hi in runs(o > 0.0):
+            lo, hi = max(0, lo - 1), min(len(times), hi + 1)
+            q_cmd[lo:hi] += o[lo:hi, None] * self.press_directions(q, times, lo, hi)
+        return q_cmd
 
     def tip_positions(self, q: np.ndarray) -> np.ndarray:
         """Pen-tip positions (S, 3) (m, world) of joint positions ``q`` (S, n) by Drake FK."""
@@ -115,6 +163,8 @@ class PenPress:
             (S, n) commanded positions (rad).
         """
         s = self.settings
+        if self.lift is not None:
+            return self._lift_commands(q, pen, times) if len(runs(pen)) else q.copy()
         if s.pen_down_depth_m <= 0.0 or s.hover_m <= 0.0:
             return self._ramp_commands(q, pen, times)
         q_cmd = q.copy()

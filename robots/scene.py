@@ -114,13 +114,28 @@ class PenHolder:
         Compression at which the slider hits its back stop (m).
     slider_mass_kg : float
         Moving mass: nib and slider (kg), taken from the pen's mass.
+    lift_force_n : float
+        Pull of the pen-lift solenoid (N) along the joint (compressing the spring) while the pen
+        is up; 0 for a holder without a pen lift (:mod:`robots.pen_lift`).
+    lift_switch_s : float
+        Time the solenoid's force takes to switch on or off (s).
     """
 
     stiffness_n_per_m: float = 300.0
     preload_n: float = 0.3
-    damping_n_s_per_m: float = 2.5
+    damping_n_s_per_m: float = 0.5
     travel_m: float = 0.010
     slider_mass_kg: float = 0.008
+    lift_force_n: float = 2.5
+    lift_switch_s: float = 0.002
+
+    def __post_init__(self) -> None:
+        for name in ("stiffness_n_per_m", "travel_m", "slider_mass_kg"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"PenHolder.{name} must be positive")
+        for name in ("preload_n", "damping_n_s_per_m", "lift_force_n", "lift_switch_s"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"PenHolder.{name} must be non-negative")
 
     def to_dict(self) -> dict:
         """The holder's figures by field name (the report's ``pen_holder``)."""
@@ -217,6 +232,8 @@ def _add_holder(
     k = holder.stiffness_n_per_m
     # force on the slider -k (x - x0) with x0 = -preload / k: the preload at the stop x = 0.
     plant.AddForceElement(PrismaticSpring(joint, -holder.preload_n / k, k))
+    if holder.lift_force_n > 0.0:  # the pen lift's solenoid: a force along the joint
+        plant.AddJointActuator("pen_lift", joint)
     return slider, joint, instance
 
 

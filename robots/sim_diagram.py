@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
 from robots.control import ControlPath, add_controller, add_drive, held, staircase
@@ -82,6 +82,8 @@ class WritingDiagram:
         The controller's command sources and torque port.
     state_logger, tau_logger : VectorLogSink
         The arm's state [q; v] and the commanded torques (before saturation), every step.
+    lift_source : TrajectorySource or None
+        The pen lift's solenoid force (N) into the holder's joint, when the holder has one.
     """
 
     diagram: Diagram
@@ -90,6 +92,7 @@ class WritingDiagram:
     path: ControlPath
     state_logger: VectorLogSink
     tau_logger: VectorLogSink
+    lift_source: TrajectorySource | None = None
 
 
 def _control_scene(spec: RobotSpec, settings: SimSettings, drive: DriveSpec) -> Scene:
@@ -146,9 +149,13 @@ def build_writing_diagram(
     builder.Connect(state_port, state_logger.get_input_port())
     tau_logger = builder.AddSystem(VectorLogSink(n, dt))
     builder.Connect(tau_port, tau_logger.get_input_port())
+    lift_source = None
+    if scene.holder is not None and scene.holder.lift_force_n > 0.0:
+        lift_source = builder.AddSystem(TrajectorySource(PiecewisePolynomial(np.zeros((1, 1)))))
+        builder.Connect(lift_source.get_output_port(), plant.get_actuation_input_port(scene.holder_instance))
     diagram = builder.Build()
     diagram.set_name(f"{spec.name}_writing")
-    return WritingDiagram(diagram, scene, ctrl_scene, path, state_logger, tau_logger)
+    return WritingDiagram(diagram, scene, ctrl_scene, path, state_logger, tau_logger, lift_source)
 
 
 def load_commands(

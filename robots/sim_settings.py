@@ -38,17 +38,27 @@ class SimSettings:
         Velocity gain (1/s): ``2 sqrt(kp)``, critically damped error dynamics (the fastest
         return without overshoot, so no overshoot into the paper when the pen presses).
     pen_down_depth_m : float
-        How far below the paper surface the pen tip is commanded while the plan has it down
-        (m). With the default spring-loaded holder 2 mm: the holder takes up about 1.8 mm and
-        the nib presses with about 0.85 N (``(preload + k d) / (1 + k / k_paper)``), so a
-        millimetre of tracking error along the paper normal changes the force by about 0.3 N
-        instead of lifting the pen. (With a rigid pen, ``holder=None``, 0.4 mm pressed with
-        about 1.9 N, and the compliant arms' normal errors lost the contact.)
+        How far below the paper surface the pen tip (the rigid tip frame, i.e. the nib on the
+        holder's stop) is commanded while the plan has the pen down (m). 3 mm with the default
+        holder and its pen lift: the nib presses with ``(preload + k d + m_slider g) / (1 + k /
+        k_paper)`` = 1.22 N, and an arm whose tip stands 1.7 mm above its command along the
+        normal (the iiwa's kp = 100 loop against its joint friction, measured) still presses
+        with about 0.7 N. (2 mm, the depth before the pen lift, left the iiwa 0.3 mm of press.)
+        With a rigid pen, ``holder=None``, 0.4 mm pressed with about 1.9 N, and the compliant
+        arms' normal errors lost the contact.
     holder : PenHolder or None
         The plant's spring-loaded pen holder (:class:`robots.scene.PenHolder`: 300 N/m, 0.3 N
-        preload); None for a rigid pen. The controllers' models do not know it.
+        preload, a 2.5 N pen-lift solenoid, :mod:`robots.pen_lift`); None for a rigid pen. The
+        controllers' models do not know it. With the pen lift the contact begins and ends on the
+        nib's own dynamics; without it (``lift_force_n = 0``) the arm presses through the
+        hover/swoop below.
+    lift_press_ramp_s : float
+        With the pen lift: duration of the arm's quintic press to ``pen_down_depth_m`` before
+        the nib's release and of its return after the nib is retracted (s). 100 ms: peak
+        acceleration ``5.77 d / ramp^2`` = 1.7 m/s^2 along the normal (60 ms, the swoop's,
+        brought the Panda's shoulder to 0.92 of its torque limit on the test "4").
     press_ramp_s : float
-        Duration of the smooth press-in at a pen-down event and of the release at a pen-up
+        Without the pen lift: duration of the smooth press-in at a pen-down event and of the release at a pen-up
         event (s). Long enough that the release is slower than ``1 / dissipation`` (beyond
         which Hunt-Crossley contact lets go at once), short enough for the ramp to pass the
         ink threshold within one step of the event (see :meth:`Simulator.commands`). 60 ms for
@@ -90,8 +100,9 @@ class SimSettings:
     contact: ContactSettings = field(default_factory=ContactSettings)
     kp: float = 1.0e5
     kd: float = 2.0 * math.sqrt(1.0e5)
-    pen_down_depth_m: float = 2.0e-3
+    pen_down_depth_m: float = 3.0e-3
     holder: PenHolder | None = field(default_factory=PenHolder)
+    lift_press_ramp_s: float = 0.1
     press_ramp_s: float = 0.06
     hover_m: float = 1.0e-3
     hover_ramp_s: float = 0.05
@@ -111,6 +122,7 @@ class SimSettings:
             "kp": self.kp,
             "kd": self.kd,
             "press_ramp_s": self.press_ramp_s,
+            "lift_press_ramp_s": self.lift_press_ramp_s,
             "hover_ramp_s": self.hover_ramp_s,
             "ink_force_n": self.ink_force_n,
             "max_joint_error_rad": self.max_joint_error_rad,
@@ -132,6 +144,7 @@ class SimSettings:
             "kd": self.kd,
             "pen_down_depth_m": self.pen_down_depth_m,
             "press_ramp_s": self.press_ramp_s,
+            "lift_press_ramp_s": self.lift_press_ramp_s,
             "hover_m": self.hover_m,
             "hover_ramp_s": self.hover_ramp_s,
             "ink_force_n": self.ink_force_n,

@@ -27,26 +27,26 @@ The Drake diagram (built once per robot and settings by :class:`Simulator`, reus
   :class:`SimSettings` for its gains.
 * Torques: the controller's commanded torque is logged every step; a run in which it exceeds a
   drive's limit at more than ``max_saturated_fraction`` of the samples raises SimulationError.
-* Pen holder and pen-down depth. The plant's nib sits on a spring-loaded holder
+* Pen holder, pen lift and pen-down depth. The plant's nib sits on a spring-loaded holder
   (:class:`robots.scene.PenHolder`, 300 N/m, 0.3 N preload, a prismatic joint the controllers'
-  models do not know), so millimetre tracking errors along the paper normal change the writing
-  force instead of lifting the pen. The planner plans the (rigid) tip *on* the paper. The
-  simulator commands the pen ``pen_down_depth_m`` (2 mm, taken up by the holder) *into* the
-  paper while the plan has the pen down, so that contact, not a flag, decides where ink lands:
-  ``q_cmd = q_plan + o(t) * u(q_plan)``, where
-  ``u = J^+ (-n, -n)`` moves both the tip and the pen's top (the flange) along ``-n`` (``J``:
-  stacked 6 x n translational Jacobian of the two points, Drake's
-  ``CalcJacobianTranslationalVelocity``; ``n``: paper normal), so the pen stays perpendicular,
-  and ``o(t)`` (:func:`robots.control_commands.swoop_offset`, C2) first rises ``hover_m``
-  (1 mm) above the plan, then comes down through the paper to the full depth, and mirrors this
-  at the release. The planned path comes to rest on the paper at every pen event; a press from
-  rest would cross the paper at about 0.015 m/s, so that 0.1 mm of normal tracking error moved
-  the touch by 7 ms; through the hover it crosses at about 0.09 m/s. It is timed
-  (:meth:`Simulator.commands`) so that the contact force passes the ink threshold at the
-  planned pen-down sample and falls below it at the planned pen-up sample. The offset is
-  applied in joint space on the 1 ms grid; ``joints.csv`` / ``path.csv`` keep the on-paper
-  plan. Joint tracking errors are measured against the commanded (pressed) trajectory, tip
-  errors against the planned on-paper path, in the plane of the paper.
+  models do not know) with a pen-lift solenoid (:mod:`robots.pen_lift`, 2.5 N), as a pen
+  plotter lifts its pen: while the plan has the pen up the solenoid holds the nib 7 mm
+  retracted; the arm is commanded ``pen_down_depth_m`` (3 mm) *into* the paper before each
+  stroke, ``q_cmd = q_plan + o(t) * u(q_plan)`` (:func:`robots.pen_lift.press_offset`, a quintic
+  over ``lift_press_ramp_s``), where ``u = J^+ (-n, -n)`` moves both the tip and the pen's top
+  (the flange) along ``-n`` (``J``: stacked 6 x n translational Jacobian of the two points,
+  Drake's ``CalcJacobianTranslationalVelocity``; ``n``: paper normal), so the pen stays
+  perpendicular; then the solenoid lets the nib go, timed (:func:`robots.pen_lift.lift_timing`)
+  so that the contact force passes the ink threshold at the planned pen-down sample, and pulls
+  it back so that the force falls below it after the planned pen-up sample; the arm returns
+  after the nib is retracted. So the touch and the release ride on the 8 g nib's milliseconds,
+  not on the arm's lag along the normal (1-2 mm on the iiwa), and a millimetre of normal error
+  changes the writing force by 0.3 N instead of lifting the pen. Contact, not a flag, decides
+  where ink lands. (Without the pen lift, ``lift_force_n = 0``, the older hover/swoop press:
+  :func:`robots.control_commands.swoop_offset`.) The offset is applied in joint space on the
+  1 ms grid; ``joints.csv`` / ``path.csv`` keep the on-paper plan. Joint tracking errors are
+  measured against the commanded (pressed) trajectory, tip errors against the planned on-paper
+  path, in the plane of the paper.
 * References: the 1 kHz controllers are given the commanded positions and their finite
   differences at the control rate (:func:`discrete_references`), which the discrete plant
   follows exactly in free motion under the ideal controller; the streaming interfaces get the
@@ -70,6 +70,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator as DrakeSimulator
 from pydrake.systems.framework import EventStatus
 
+from robots.control import held
 from robots.control_commands import discrete_references, press_profile, press_timing
 from robots.control_params import DriveSpec, InterfaceSpec, drive_for, interface_for
 from robots.errors import SimulationError
@@ -82,6 +83,7 @@ from robots.measure import (
     resample_polyline,
     runs,
 )
+from robots.pen_lift import retracted_compression
 from robots.pen_press import PenPress
 from robots.registry import RobotSpec
 from robots.sim_diagram import build_writing_diagram, load_commands
@@ -162,6 +164,7 @@ class Simulator:
         built = build_writing_diagram(spec, settings, self.drive, self.interface)
         self.scene, self._ctrl_scene, self._path = built.scene, built.ctrl_scene, built.path
         self._logger, self._tau_logger = built.state_logger, built.tau_logger
+        self._lift_source = built.lift_source
         self._effort = np.asarray(self.drive.effort_limit, float)
         self._diagram = built.diagram
         self._simulator = DrakeSimulator(self._diagram)
@@ -221,7 +224,8 @@ class Simulator:
                 + "viscous friction, "
                 + ("" if self.interface.compensates_friction else "Coulomb friction, ")
                 + "the pen's mass"
-                + (", the spring-loaded pen holder" if s.holder is not None else "")
+                + ("" if s.holder is None else ", the spring-loaded pen holder")
+                + ("" if s.holder is None or s.holder.lift_force_n <= 0 else " and its pen lift")
             )
         return {
             "controller": {"controller": s.controller, **ctrl},
@@ -310,6 +314,9 @@ class Simulator:
         v_ref = load_commands(
             self._path, self._ctrl_scene, self._cctx, times, q_cmd, plan.qd[0], plan.qdd[-1], self.settings.time_step_s
         )
+        lift = self._press.lift_forces(plan.pen, times)
+        if self._lift_source is not None and lift is not None:
+            self._lift_source.UpdateTrajectory(held(times, lift[:, None], self.settings.time_step_s))
         self._reset(q_cmd, v_ref)
         prep = time.perf_counter() - t_prep
         wall, cpu, force = self._advance(times[-1])
@@ -381,8 +388,13 @@ class Simulator:
         self.scene.plant.SetPositionsAndVelocities(self._pctx, self.scene.arm, np.concatenate([q_cmd[0], v_ref[0]]))
         if root.num_continuous_states():  # a controller's integral action starts from zero
             root.SetContinuousState(np.zeros(root.num_continuous_states()))
-        if self.scene.holder_instance is not None:  # the holder at rest on its stop
-            self.scene.plant.SetPositionsAndVelocities(self._pctx, self.scene.holder_instance, np.zeros(2))
+        if self.scene.holder_instance is not None:  # the holder at rest: on its stop, or retracted by the lift
+            x0 = (
+                0.0
+                if self._lift_source is None or self.scene.holder is None
+                else retracted_compression(self.scene.holder)
+            )
+            self.scene.plant.SetPositionsAndVelocities(self._pctx, self.scene.holder_instance, np.array([x0, 0.0]))
         for logger in (self._logger, self._tau_logger):
             sink = logger.GetMutableLog(logger.GetMyMutableContextFromRoot(root))
             sink.Clear()

@@ -34,26 +34,59 @@ from robots.simulate import dtw_mean_distance, paper_coordinates, resample_polyl
 ROBOTS = ("iiwa", "panda", "ur5e")
 DIGITS = tuple(range(10))
 
-# Per robot, the real interface (the default controller; issue 12): tip rms, tip max, ink DTW
-# (mm), least pen-down and most pen-up contact, most ink strokes for the one planned. Measured
-# over the ten digits (python bench/tracking.py; the spring-loaded pen holder pressed 2 mm
-# through a 1 mm hover): worst tip rms 1.52 / 0.51 / 0.071 mm, max 2.46 / 0.78 / 0.142 mm, ink
-# DTW 1.07 / 0.37 / 0.039 mm, pen-down contact 93.1 / 99.0 / 100.0 %, pen-up contact 2.1 / 0.16
-# / 0.00 %, every stroke drawn once (iiwa / panda / ur5e; why the iiwa and the Panda miss:
-# docs/results.md, issue 12). Bounds: about twice the errors and twice as far from full / no
-# contact (the UR5e's at the aim, 0.5 %).
-BOUNDS = {
-    "iiwa": {"tip_rms_mm": 3.1, "tip_max_mm": 5.0, "ink_dtw_mm": 2.2, "down": 0.862, "up": 0.042, "strokes": 1},
-    "panda": {"tip_rms_mm": 1.03, "tip_max_mm": 1.57, "ink_dtw_mm": 0.74, "down": 0.98, "up": 0.0032, "strokes": 1},
-    "ur5e": {"tip_rms_mm": 0.143, "tip_max_mm": 0.285, "ink_dtw_mm": 0.078, "down": 0.995, "up": 0.005, "strokes": 1},
+# The real interface (the default controller; issue 12), the spring-loaded pen holder pressed
+# 3 mm with its pen lift: per robot and digit 0-9, bounds on the tip rms, tip max and ink DTW
+# (mm), twice the figures measured with python bench/tracking.py (docs/results.md, issue 12:
+# worst tip rms 1.41 / 0.66 / 0.076 mm, max 2.18 / 0.99 / 0.150 mm, ink DTW 1.05 / 0.46 / 0.042
+# mm, iiwa / panda / ur5e); contact at the aim on every robot (measured pen-down 99.71-99.86 /
+# 100.0 / 100.0 %, pen-up 0.00 % on all three), every stroke drawn once. Why the iiwa and the
+# Panda miss the tip aim (0.1 / 0.3 mm): docs/results.md.
+TRACKING_MM = {
+    "iiwa": (
+        (2.4, 3.8, 2.1),
+        (2.1, 3.4, 0.67),
+        (2.4, 4.2, 1.5),
+        (2.3, 3.9, 1.8),
+        (2.4, 4.3, 1.4),
+        (2.7, 4.3, 1.9),
+        (2.9, 4.4, 2.1),
+        (2.5, 4.1, 1.5),
+        (1.9, 4.0, 1.3),
+        (2.2, 3.9, 1.3),
+    ),
+    "panda": (
+        (1.2, 1.9, 0.78),
+        (1.3, 2.0, 0.24),
+        (1.3, 1.9, 0.91),
+        (1.4, 1.8, 0.93),
+        (1.3, 2.0, 0.53),
+        (1.4, 1.9, 0.75),
+        (1.3, 2.0, 0.66),
+        (1.4, 2.0, 0.66),
+        (1.2, 1.9, 0.73),
+        (1.3, 1.8, 0.72),
+    ),
+    "ur5e": (
+        (0.15, 0.3, 0.068),
+        (0.11, 0.23, 0.067),
+        (0.14, 0.31, 0.071),
+        (0.12, 0.21, 0.071),
+        (0.14, 0.29, 0.061),
+        (0.12, 0.23, 0.071),
+        (0.16, 0.3, 0.085),
+        (0.15, 0.29, 0.067),
+        (0.14, 0.27, 0.08),
+        (0.12, 0.25, 0.08),
+    ),
 }
-# The ideal controller (--controller ideal; digits 3 and 7): measured worst tip rms 0.0041 /
-# 0.0030 / 0.0106 mm, max 0.0054 / 0.0048 / 0.0188 mm, full pen-down contact, no pen-up
+BOUNDS = {robot: {"down": 0.995, "up": 0.005, "strokes": 1} for robot in ROBOTS}
+# The ideal controller (--controller ideal; digits 3 and 7): measured worst tip rms 0.0077 /
+# 0.0087 / 0.0114 mm, max 0.0086 / 0.0110 / 0.0168 mm, full pen-down contact, no pen-up
 # contact. Bounds about twice those.
 IDEAL_BOUNDS = {
-    "iiwa": {"tip_rms_mm": 0.0085, "tip_max_mm": 0.011},
-    "panda": {"tip_rms_mm": 0.012, "tip_max_mm": 0.014},
-    "ur5e": {"tip_rms_mm": 0.034, "tip_max_mm": 0.04},
+    "iiwa": {"tip_rms_mm": 0.016, "tip_max_mm": 0.018},
+    "panda": {"tip_rms_mm": 0.018, "tip_max_mm": 0.022},
+    "ur5e": {"tip_rms_mm": 0.023, "tip_max_mm": 0.034},
 }
 MIN_DOWN_CONTACT = 0.995
 MAX_UP_CONTACT = 0.003
@@ -89,11 +122,11 @@ def test_tracking_of_every_digit_on_every_robot(robot, digit, pipelines, image_t
     out = tmp_path / "out"
     rep = run(RunConfig(f, robot=robot, out=out, record=False), pipeline=pipelines(robot)).report
 
-    b = BOUNDS[robot]
+    b, (tip_rms, tip_max, ink_dtw) = BOUNDS[robot], TRACKING_MM[robot][digit]
     tk, pen, tr = rep["tracking"], rep["pen"], rep["trajectory"]
-    assert tk["tip_rms_mm"] <= b["tip_rms_mm"], tk
-    assert tk["tip_max_mm"] <= b["tip_max_mm"], tk
-    assert tk["ink_dtw_mm"] <= b["ink_dtw_mm"], tk
+    assert tk["tip_rms_mm"] <= tip_rms, tk
+    assert tk["tip_max_mm"] <= tip_max, tk
+    assert tk["ink_dtw_mm"] <= ink_dtw, tk
     assert pen["strokes_planned"] == 1 and 1 <= pen["strokes_drawn"] <= b["strokes"], pen
     assert pen["down_contact_fraction"] >= b["down"], pen
     assert pen["up_contact_fraction"] <= b["up"], pen
@@ -149,31 +182,65 @@ def test_ideal_controller_for_comparison(robot, digit, pipelines, tmp_path):
     assert len(sim_r["plant"]["rotor_inertia_kg_m2"]) == get_robot(robot).dof
 
 
-# The jerk-free plan (--no-jerk-limit), real interface: measured worst over the ten digits
-# (python bench/tracking.py --no-jerk-limit --controllers real; the pen holder and the hover)
-# tip rms 1.73 / 0.51 / 0.073 mm, max 2.62 / 0.78 / 0.144 mm, pen-down contact 73.8 / 99.0 /
-# 100.0 %, pen-up 1.9 / 0.16 / 0.00 % (iiwa / panda / ur5e), every stroke drawn once. Bounds
-# about twice those (the UR5e's contact at the aim).
-NO_JERK_BOUNDS = {
-    "iiwa": {"tip_rms_mm": 3.5, "tip_max_mm": 5.3, "down": 0.475, "up": 0.039, "strokes": 1},
-    "panda": {"tip_rms_mm": 1.03, "tip_max_mm": 1.57, "down": 0.979, "up": 0.0033, "strokes": 1},
-    "ur5e": {"tip_rms_mm": 0.146, "tip_max_mm": 0.29, "down": 0.995, "up": 0.005, "strokes": 1},
+# The jerk-free plan (--no-jerk-limit), real interface: per robot and digit, twice the tip rms,
+# tip max and ink DTW (mm) measured with python bench/tracking.py --no-jerk-limit --controllers
+# real (worst tip rms 1.57 / 0.66 / 0.076 mm, max 2.49 / 0.99 / 0.150 mm, ink DTW 1.17 / 0.47 /
+# 0.042 mm; pen-down contact 99.61-99.86 / 100.0 / 100.0 %, pen-up 0.00 %, iiwa / panda / ur5e);
+# contact at the aim.
+NO_JERK_MM = {
+    "iiwa": (
+        (2.4, 3.6, 2.1),
+        (2.3, 3.6, 0.65),
+        (2.4, 4.2, 1.4),
+        (2.3, 3.9, 1.8),
+        (2.5, 4.1, 1.4),
+        (3.1, 5.0, 2.2),
+        (3.2, 4.8, 2.4),
+        (2.9, 4.5, 1.9),
+        (1.8, 3.7, 1.3),
+        (2.1, 4.2, 1.4),
+    ),
+    "panda": (
+        (1.2, 1.9, 0.8),
+        (1.3, 2.0, 0.25),
+        (1.3, 1.9, 0.91),
+        (1.4, 1.8, 0.93),
+        (1.3, 1.9, 0.53),
+        (1.4, 1.9, 0.77),
+        (1.3, 2.0, 0.67),
+        (1.4, 2.0, 0.68),
+        (1.2, 1.9, 0.73),
+        (1.3, 1.8, 0.73),
+    ),
+    "ur5e": (
+        (0.15, 0.3, 0.07),
+        (0.11, 0.23, 0.068),
+        (0.14, 0.31, 0.07),
+        (0.12, 0.21, 0.072),
+        (0.14, 0.29, 0.059),
+        (0.12, 0.23, 0.069),
+        (0.16, 0.3, 0.085),
+        (0.15, 0.3, 0.07),
+        (0.14, 0.27, 0.08),
+        (0.13, 0.26, 0.079),
+    ),
 }
 
 
+@pytest.mark.parametrize("digit", DIGITS)
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_jerk_free_plan_tracking(robot, pipelines, tmp_path):
-    img, _ = person_digit(7)
-    f = tmp_path / "digit7.png"
+def test_jerk_free_plan_tracking(robot, digit, pipelines, tmp_path):
+    img, _ = person_digit(digit)
+    f = tmp_path / f"digit{digit}.png"
     Image.fromarray(img).save(f)
     rep = run(
         RunConfig(f, robot=robot, out=tmp_path / "out", record=False, jerk_limit=False), pipeline=pipelines(robot)
     ).report
-    b, tk, pen = NO_JERK_BOUNDS[robot], rep["tracking"], rep["pen"]
+    (tip_rms, tip_max, ink_dtw), tk, pen = NO_JERK_MM[robot][digit], rep["tracking"], rep["pen"]
     assert rep["trajectory"]["jerk_limited"] is False
-    assert tk["tip_rms_mm"] <= b["tip_rms_mm"] and tk["tip_max_mm"] <= b["tip_max_mm"], tk
-    assert pen["down_contact_fraction"] >= b["down"] and pen["up_contact_fraction"] <= b["up"], pen
-    assert 1 <= pen["strokes_drawn"] <= b["strokes"] and tk["saturated_fraction"] == 0.0, (pen, tk)
+    assert tk["tip_rms_mm"] <= tip_rms and tk["tip_max_mm"] <= tip_max and tk["ink_dtw_mm"] <= ink_dtw, tk
+    assert pen["down_contact_fraction"] >= 0.995 and pen["up_contact_fraction"] <= 0.005, pen
+    assert pen["strokes_drawn"] == pen["strokes_planned"] == 1 and tk["saturated_fraction"] == 0.0, (pen, tk)
 
 
 def test_saturating_drives_are_not_carried_out(pipelines, tmp_path, monkeypatch):

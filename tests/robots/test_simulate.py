@@ -225,15 +225,16 @@ def test_contact_only_on_pen_down(robot_run):
         assert np.all(area.contains(stroke))
 
 
-# Measured, ideal controller on the plant with rotor inertia, friction and pen (2-stroke "4",
-# 25 mm, no tip speed limit; iiwa / panda / ur5e): tip error while drawing 0.0030 / 0.0054 /
-# 0.0166 mm rms and 0.0041 / 0.0066 / 0.0194 mm max, ink DTW 0.0015 / 0.0027 / 0.0133 mm, joint
-# error 3.6e-6 / 3.4e-6 / 1.5e-5 rad rms and 8.1e-6 / 1.5e-5 / 4.0e-5 rad max; contact on 100 %
-# of the pen-down samples of both strokes and 0 % of the pen-up ones. Bounds: about twice those.
+# Measured, ideal controller on the plant with rotor inertia, friction and pen, the nib on the
+# holder's pen lift pressed 3 mm (2-stroke "4", 25 mm, no tip speed limit; iiwa / panda / ur5e):
+# tip error while drawing 0.0072 / 0.0079 / 0.0088 mm rms and 0.0084 / 0.0096 / 0.0130 mm max,
+# ink DTW 0.0076 / 0.0088 / 0.0131 mm, joint error 3.6e-6 / 3.1e-6 / 1.5e-5 rad rms and 8.2e-6 /
+# 1.5e-5 / 3.7e-5 rad max; contact on 100 % of the pen-down samples of both strokes and 0 % of
+# the pen-up ones. Bounds: about twice those.
 LIMITS = {
-    "iiwa": dict(tip_rms=0.006, tip_max=0.008, dtw=0.004, joint_rms=8e-6, joint_max=2e-5),
-    "panda": dict(tip_rms=0.011, tip_max=0.014, dtw=0.006, joint_rms=7e-6, joint_max=3e-5),
-    "ur5e": dict(tip_rms=0.033, tip_max=0.04, dtw=0.027, joint_rms=3e-5, joint_max=8e-5),
+    "iiwa": dict(tip_rms=0.015, tip_max=0.017, dtw=0.015, joint_rms=8e-6, joint_max=2e-5),
+    "panda": dict(tip_rms=0.016, tip_max=0.02, dtw=0.018, joint_rms=7e-6, joint_max=3e-5),
+    "ur5e": dict(tip_rms=0.018, tip_max=0.026, dtw=0.027, joint_rms=3e-5, joint_max=8e-5),
 }
 
 
@@ -246,9 +247,10 @@ def test_tracking_within_measured_bounds(robot_run):
     assert m.ink_dtw_mm <= lim["dtw"]
     assert m.joint_rms_rad <= lim["joint_rms"]
     assert m.joint_max_rad <= lim["joint_max"]
-    # At most one 1 ms sample of a stroke without contact (measured: none).
-    assert all(f >= 1.0 - 1.0 / (b - a) - 1e-12 for f, (a, b) in zip(m.stroke_contact_fractions, runs(res.pen_down)))
-    assert m.down_contact_fraction >= 0.995
+    # The pen lift touches on the first pen-down sample and lets go after the last one (measured:
+    # every pen-down sample in contact).
+    assert all(f == 1.0 for f in m.stroke_contact_fractions)
+    assert m.down_contact_fraction == 1.0
     assert m.up_contact_fraction == 0.0
     assert m.strokes_drawn == m.strokes_planned == 2
     d = sim.settings.pen_down_depth_m * 1e3
@@ -367,18 +369,18 @@ def test_wrong_robot_or_broken_trajectory_raises():
 # The real interfaces and the drives
 # --------------------------------------------------------------------------------------------
 
-# Measured, real interface (the same "4", plant and plan, the spring-loaded pen holder pressed
-# 2 mm through a 1 mm hover; iiwa / panda / ur5e): tip error 1.03 / 0.40 / 0.053 mm rms and
-# 1.90 / 0.59 / 0.114 mm max, ink DTW 0.60 / 0.19 / 0.016 mm, joint error 1.6e-3 / 3.4e-4 /
-# 7.1e-5 rad rms and 4.5e-3 / 1.1e-3 / 3.6e-4 rad max, pen-down contact 95.5 / 97.9 / 100.0 %,
-# pen-up contact 0.67 / 0.33 / 0.00 %, largest torque 0.42 / 0.78 / 0.66 of the limit, never
-# saturated. (The rigid pen pressed 0.4 mm from rest gave 69.1 / 95.1 / 99.5 % and 1.60 / 2.61 /
-# 1.44 %.) Why the iiwa and the Panda miss: docs/results.md (issue 12). Bounds: errors about
-# twice those, contact fractions half as far from ideal again (the UR5e's at the aim, 0.5 %).
+# Measured, real interface (the same "4", plant and plan; the spring-loaded holder pressed 3 mm
+# with its pen lift; iiwa / panda / ur5e): tip error 1.02 / 0.50 / 0.056 mm rms and 1.91 / 0.75 /
+# 0.114 mm max, ink DTW 0.54 / 0.27 / 0.021 mm, joint error 1.6e-3 / 3.5e-4 / 7.9e-5 rad rms and
+# 4.5e-3 / 1.2e-3 / 3.6e-4 rad max, pen-down contact 99.8 / 100.0 / 100.0 % (the iiwa's first
+# stroke touches one 1 ms sample late), pen-up contact 0.00 % on all three, largest torque 0.44
+# / 0.71 / 0.66 of the limit, never saturated. (The 1 mm hover and 2 mm swoop before the pen
+# lift gave 95.5 / 97.9 / 100.0 % and 0.67 / 0.33 / 0.00 %.) Why the iiwa and the Panda miss the
+# tip aim: docs/results.md (issue 12). Bounds: errors about twice those, contact at the aim (0.5 %).
 REAL_LIMITS = {
-    "iiwa": dict(tip_rms=2.1, tip_max=3.8, dtw=1.2, joint_rms=3.2e-3, joint_max=9e-3, down=0.91, up=0.014),
-    "panda": dict(tip_rms=0.8, tip_max=1.2, dtw=0.38, joint_rms=6.9e-4, joint_max=2.2e-3, down=0.958, up=0.007),
-    "ur5e": dict(tip_rms=0.11, tip_max=0.23, dtw=0.032, joint_rms=1.5e-4, joint_max=7.2e-4, down=0.995, up=0.005),
+    "iiwa": dict(tip_rms=2.1, tip_max=3.8, dtw=1.1, joint_rms=3.3e-3, joint_max=9e-3, down=0.995, up=0.005),
+    "panda": dict(tip_rms=1.0, tip_max=1.5, dtw=0.53, joint_rms=7e-4, joint_max=2.5e-3, down=0.995, up=0.005),
+    "ur5e": dict(tip_rms=0.11, tip_max=0.23, dtw=0.042, joint_rms=1.6e-4, joint_max=7.2e-4, down=0.995, up=0.005),
 }
 
 
