@@ -1,7 +1,7 @@
 """Benchmark of planning one digit: per-stage wall times and the plan's quality, per robot.
 
     python bench/plan.py [--repeats 5] [--robots iiwa,panda,ur5e] [--height-mm 40] [--no-compare]
-    python bench/plan.py --local-ab [--repeats 3]
+    python bench/plan.py --ab {local,smoothing,solver} [--repeats 3]
 
 Jerk limit (the default plan) against TOPP-RA's jerk-free plan (``--no-jerk-limit``), side by
 side per robot: the planning time (ik + retime) of both, the duration ratio (jerk-limited /
@@ -36,7 +36,7 @@ import numpy as np  # noqa: E402
 
 from handwriting.digits import digit_trajectory  # noqa: E402
 from planners.ik import IKSettings, JointPathSolver  # noqa: E402
-from planners.planner import Planner  # noqa: E402
+from planners.planner import Planner, PlannerSettings  # noqa: E402
 from planners.retime import RetimeSettings, retime  # noqa: E402
 from planners.trajectory import check_limits  # noqa: E402
 from robots.registry import get_robot, robot_names  # noqa: E402
@@ -109,40 +109,124 @@ def _print_compare(c: list[dict]) -> None:
     )
 
 
-def _local_ab(names: list[str], digits: list[np.ndarray], repeats: int) -> None:
-    """CPU of a whole plan with and without the local slow-down (``JerkSettings.max_local``)
-    and jerk-free, run in turn in one process (fairer than separate runs on a busy machine),
-    and the duration ratios of both jerk-limited forms."""
-    print(f"local slow-down A/B (digits 0-9, {repeats} repeats, in turn); CPU of a whole plan in ms")
+def _variants(which: str, base: PlannerSettings) -> dict[str, PlannerSettings]:
+    """The settings compared by ``--ab``: each with the default first."""
+    rs, pl = base.retime, base.placement
+    if which == "local":
+        return {
+            "with": base,
+            "without": dataclasses.replace(
+                base, retime=dataclasses.replace(rs, jerk=dataclasses.replace(rs.jerk, max_local=0))
+            ),
+        }
+    if which == "smoothing":
+        return {
+            f"smoothing {pl.smoothing_m * 1e6:g} um": base,
+            "PCHIP": dataclasses.replace(base, placement=dataclasses.replace(pl, smoothing_m=0.0)),
+        }
+    if which == "solver":
+        return {
+            "reachability": base,
+            "toppra": dataclasses.replace(base, retime=dataclasses.replace(rs, solver="toppra")),
+        }
+    raise SystemExit(f"bench/plan.py: --ab must be one of local, smoothing, solver, got {which!r}")
+
+
+def _ab(which: str, names: list[str], digits: list[np.ndarray], repeats: int) -> None:
+    """CPU of a whole plan and wall ik + retime under each variant of ``which`` (and jerk-free),
+    run in turn in one process (fairer than separate runs on a busy machine), with the duration
+    ratio jerk-limited / jerk-free of each variant (the jerk-free plan under the same variant)."""
+    print(f"A/B {which} (digits 0-9, {repeats} repeats, in turn); CPU of a whole plan and wall ik+retime in ms")
     for name in names:
         planner = Planner(get_robot(name))
-        new = planner.settings.retime
-        kinds = {
-            "with": new,
-            "without": dataclasses.replace(new, jerk=dataclasses.replace(new.jerk, max_local=0)),
-            "jerk-free": dataclasses.replace(new, jerk_limit=False),
-        }
+        kinds = _variants(which, planner.settings)
         planner.plan([digits[0]])
         cpu: dict[str, list[float]] = {k: [] for k in kinds}
+        wall: dict[str, list[float]] = {k: [] for k in kinds}
         ratio: dict[str, list[float]] = {k: [] for k in kinds}
         for stroke in digits:
-            for _ in range(repeats):
-                for k, rs in kinds.items():
-                    planner.settings = dataclasses.replace(planner.settings, retime=rs)
+            for k, settings in kinds.items():
+                planner.settings = settings
+                for _ in range(repeats):
                     c0 = time.process_time()
-                    planner.plan([stroke])
+                    plan = planner.plan([stroke])
                     cpu[k].append(time.process_time() - c0)
-            for k in ("with", "without"):
-                planner.settings = dataclasses.replace(planner.settings, retime=kinds[k])
-                traj = planner.plan([stroke]).trajectory
-                ratio[k].append(traj.duration / traj.jerk_free_duration)
-        m = {k: 1000 * statistics.median(v) for k, v in cpu.items()}
-        print(
-            f"{name}: CPU with {m['with']:.1f}, without {m['without']:.1f}, jerk-free {m['jerk-free']:.1f} "
-            f"(with / without {m['with'] / m['without']:.2f}); duration ratio median / max with "
-            f"{np.median(ratio['with']):.4f} / {max(ratio['with']):.4f}, without "
-            f"{np.median(ratio['without']):.4f} / {max(ratio['without']):.4f}"
+                    wall[k].append(plan.timings["ik"] + plan.timings["retime"])
+                free = planner.plan([stroke], jerk_limit=False)
+                ratio[k].append(plan.trajectory.duration / free.trajectory.duration)
+        for k in kinds:
+            print(
+                f"{name} {k}: CPU median {1000 * statistics.median(cpu[k]):.1f}, wall ik+retime median "
+                f"{1000 * statistics.median(wall[k]):.1f}; duration ratio median / max "
+                f"{np.median(ratio[k]):.4f} / {max(ratio[k]):.4f}"
+            )
+        print(f"  (load average {os.getloadavg()[0]:.1f})")
+
+
+def _measure(
+    planner: Planner, digits: list[np.ndarray], args: argparse.Namespace, dense: RetimeSettings
+) -> tuple[dict[str, list[float]], list[float], list[tuple], list[dict]]:
+    """Stage times (s), CPU of whole plans (s), a row of plan figures per digit and the jerk-free
+    comparison per digit (see the module docstring)."""
+    spec = planner.spec
+    planner.plan([digits[0]])  # warm-up (imports, caches)
+    times: dict[str, list[float]] = {"place": [], "ik": [], "retime": [], "total": []}
+    cpu: list[float] = []
+    rows: list[tuple] = []
+    compare: list[dict] = []
+    for stroke in digits:
+        plan = None
+        for _ in range(args.repeats):
+            h = None if args.height_mm is None else args.height_mm / 1000.0
+            c0 = time.process_time()
+            plan = planner.plan([stroke], height_m=h)
+            cpu.append(time.process_time() - c0)
+            for k in ("place", "ik", "retime"):
+                times[k].append(plan.timings[k])
+            times["total"].append(plan.timings["ik"] + plan.timings["retime"])
+        assert plan is not None
+        fine = retime(plan.joint_path, spec, settings=dense)
+        if not args.no_compare:
+            compare.append(_compare(planner, stroke, plan, args.repeats))
+        sat90 = check_limits(plan.trajectory, spec, threshold=0.90).saturated_fraction
+        sat99 = check_limits(plan.trajectory, spec, threshold=0.99).saturated_fraction
+        rows.append(
+            (
+                plan.pen_plan.n_waypoints,
+                plan.trajectory.duration,
+                plan.limits.max_velocity_ratio,
+                plan.limits.max_acceleration_ratio,
+                plan.limits.saturated_fraction,
+                plan.jerk_free_duration / fine.duration,
+                plan.joint_path.max_error_m,
+                plan.joint_path.mean_error_m,
+                plan.joint_path.max_axis_error_rad,
+                plan.joint_path.max_joint_step_rad,
+                sat90,
+                sat99,
+            )
         )
+    return times, cpu, rows, compare
+
+
+def _print_snopt(planner: Planner, stroke: np.ndarray) -> None:
+    """Drake's InverseKinematics (SNOPT) at every waypoint of ``stroke``, against the tracker."""
+    spec = planner.spec
+    snopt = JointPathSolver(spec, IKSettings(method="snopt"))
+    pen_plan = planner.place([stroke])
+    ts = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        jp = snopt.solve(pen_plan)
+        ts.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    planner.solver.solve(pen_plan)
+    t_tr = time.perf_counter() - t0
+    k = pen_plan.n_waypoints
+    print(
+        f"  IK per waypoint (digit 8, {k} waypoints): tracker {1e6 * t_tr / k:.0f} us, SNOPT at every "
+        f"waypoint {1e6 * statistics.median(ts) / k:.0f} us (max error {jp.max_error_m * 1e3:.1e} mm)"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -152,15 +236,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--height-mm", type=float, default=None, help="digit height (default: each robot's)")
     ap.add_argument("--no-compare", action="store_true", help="skip the jerk-free and Ruckig comparison")
     ap.add_argument(
-        "--local-ab",
-        action="store_true",
-        help="only the CPU and duration ratios with / without the local slow-down, run in turn",
+        "--ab",
+        choices=("local", "smoothing", "solver"),
+        help="only the CPU, wall time and duration ratios with / without the local slow-down, the stroke "
+        "smoothing or the structured TOPP-RA solver (against the toppra library), run in turn",
     )
+    ap.add_argument("--local-ab", action="store_const", const="local", dest="ab", help="the same as --ab local")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     digits = [digit_trajectory(d, rng) for d in range(10)]
-    if args.local_ab:
-        _local_ab(args.robots.split(","), digits, args.repeats)
+    if args.ab:
+        _ab(args.ab, args.robots.split(","), digits, args.repeats)
         return 0
     dense = RetimeSettings(grid_per_interval=4 * RetimeSettings().grid_per_interval, jerk_limit=False)
     print(f"plan one digit (301-sample s-MNIST paths, digits 0-9, {args.repeats} repeats each); times in ms")
@@ -169,43 +255,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         planner = Planner(spec)
         setup = time.perf_counter() - t0
-        planner.plan([digits[0]])  # warm-up (imports, caches)
-        times: dict[str, list[float]] = {"place": [], "ik": [], "retime": [], "total": []}
-        cpu: list[float] = []
-        rows = []
-        compare: list[dict] = []
-        for stroke in digits:
-            plan = None
-            for _ in range(args.repeats):
-                h = None if args.height_mm is None else args.height_mm / 1000.0
-                c0 = time.process_time()
-                plan = planner.plan([stroke], height_m=h)
-                cpu.append(time.process_time() - c0)
-                for k in ("place", "ik", "retime"):
-                    times[k].append(plan.timings[k])
-                times["total"].append(plan.timings["ik"] + plan.timings["retime"])
-            assert plan is not None
-            fine = retime(plan.joint_path, spec, settings=dense)
-            if not args.no_compare:
-                compare.append(_compare(planner, stroke, plan, args.repeats))
-            sat90 = check_limits(plan.trajectory, spec, threshold=0.90).saturated_fraction
-            sat99 = check_limits(plan.trajectory, spec, threshold=0.99).saturated_fraction
-            rows.append(
-                (
-                    plan.pen_plan.n_waypoints,
-                    plan.trajectory.duration,
-                    plan.limits.max_velocity_ratio,
-                    plan.limits.max_acceleration_ratio,
-                    plan.limits.saturated_fraction,
-                    plan.jerk_free_duration / fine.duration,
-                    plan.joint_path.max_error_m,
-                    plan.joint_path.mean_error_m,
-                    plan.joint_path.max_axis_error_rad,
-                    plan.joint_path.max_joint_step_rad,
-                    sat90,
-                    sat99,
-                )
-            )
+        times, cpu, rows, compare = _measure(planner, digits, args, dense)
         r = np.array(rows)
         med = {k: 1000 * statistics.median(v) for k, v in times.items()}
         print(
@@ -233,22 +283,7 @@ def main(argv: list[str] | None = None) -> int:
             f"  IK tip error (Drake FK): max {r[:, 6].max() * 1e3:.2e} mm, mean {r[:, 7].mean() * 1e3:.2e} mm; "
             f"pen axis max {np.degrees(r[:, 8].max()):.1e} deg; max joint step {r[:, 9].max():.4f} rad"
         )
-        # Drake's InverseKinematics (SNOPT) at every waypoint, for comparison with the tracker.
-        snopt = JointPathSolver(spec, IKSettings(method="snopt"))
-        pen_plan = planner.place([digits[8]])
-        ts = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            jp = snopt.solve(pen_plan)
-            ts.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        planner.solver.solve(pen_plan)
-        t_tr = time.perf_counter() - t0
-        k = pen_plan.n_waypoints
-        print(
-            f"  IK per waypoint (digit 8, {k} waypoints): tracker {1e6 * t_tr / k:.0f} us, SNOPT at every "
-            f"waypoint {1e6 * statistics.median(ts) / k:.0f} us (max error {jp.max_error_m * 1e3:.1e} mm)"
-        )
+        _print_snopt(planner, digits[8])
     return 0
 
 
