@@ -228,17 +228,32 @@ _PHI1 = (0.54615, 0.87224, 0.64068, 1.2794, 0.83904, 0.30301, 0.56489)
 _PHI2 = (5.1181, 9.0657, 10.136, 5.5903, 8.3469, 17.133, 10.336)
 _PHI3 = (0.039533, 0.025882, -0.04607, 0.036194, 0.026226, -0.021047, 0.0035526)
 
+
+def _assumed_coulomb(
+    reflected_inertia: tuple[float, ...], viscous: tuple[float, ...], limits: tuple[float, ...], sources: str
+) -> DriveSpec:
+    """A drive whose maker publishes no friction: symmetric Coulomb friction assumed 1 % of each
+    joint's torque limit, smoothed over w = 0.02 rad/s."""
+    n = len(limits)
+    return DriveSpec(
+        reflected_inertia=reflected_inertia,
+        viscous=viscous,
+        coulomb=_pct(limits, 0.01),
+        coulomb_width=(0.02,) * n,
+        coulomb_offset=(0.0,) * n,
+        effort_limit=limits,
+        sources=sources,
+    )
+
+
 DRIVES: dict[str, DriveSpec] = {
-    "iiwa": DriveSpec(
-        reflected_inertia=tuple(
+    "iiwa": _assumed_coulomb(
+        tuple(
             round(r * g * g, 6) for r, g in zip((1.321e-4,) * 5 + (4.54e-5,) * 2, (160, 160, 160, 160, 100, 160, 160))
         ),
-        viscous=(0.5,) * 7,
-        coulomb=_pct(_IIWA_LIMITS, 0.01),
-        coulomb_width=(0.02,) * 7,
-        coulomb_offset=(0.0,) * 7,
-        effort_limit=_IIWA_LIMITS,
-        sources="rotor inertia and gear ratios of Drake's iiwa 14 description; viscous 0.5 N m s/rad of "
+        (0.5,) * 7,
+        _IIWA_LIMITS,
+        "rotor inertia and gear ratios of Drake's iiwa 14 description; viscous 0.5 N m s/rad of "
         "Drake's iiwa 14 URDFs; Coulomb assumed 1 % of the torque limit (KUKA publishes none); KUKA's torque limits",
     ),
     "panda": DriveSpec(
@@ -251,14 +266,11 @@ DRIVES: dict[str, DriveSpec] = {
         sources="Franka's FR3 reflected inertias (Drake's franka_description README); friction identified by "
         "Gaz et al., IEEE RA-L 2019; Franka's torque limits",
     ),
-    "ur5e": DriveSpec(
-        reflected_inertia=(0.1,) * 6,
-        viscous=(0.0,) * 6,
-        coulomb=_pct(_UR5E_LIMITS, 0.01),
-        coulomb_width=(0.02,) * 6,
-        coulomb_offset=(0.0,) * 6,
-        effort_limit=_UR5E_LIMITS,
-        sources="armature 0.1 kg m^2 of MuJoCo Menagerie's UR5e (UR publishes no rotor inertia); Coulomb assumed "
+    "ur5e": _assumed_coulomb(
+        (0.1,) * 6,
+        (0.0,) * 6,
+        _UR5E_LIMITS,
+        "armature 0.1 kg m^2 of MuJoCo Menagerie's UR5e (UR publishes no rotor inertia); Coulomb assumed "
         "1 % of the torque limit, no viscous term (UR publishes no friction); UR's max joint torques",
     ),
 }
