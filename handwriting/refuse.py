@@ -146,13 +146,18 @@ def head_features(inputs: np.ndarray, fits: list[InkFit]) -> np.ndarray:
 
 
 def _conv_pool_relu(x: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N, C, H, W) -> valid convolution with ``w`` (O, C, k, k) and ``b`` (O,), 2 x 2 max-pool,
-    ReLU: (N, O, (H - k + 1) // 2, (W - k + 1) // 2)."""
+    """(N, M, C, H, W) -> each of M networks' valid convolution with ``w`` (M, O, C, k, k) and
+    ``b`` (M, O), 2 x 2 max-pool, ReLU: (N, M, O, (H - k + 1) // 2, (W - k + 1) // 2). A first
+    layer's input may have M = 1 (every network reads it)."""
     k = w.shape[-1]
-    win = np.lib.stride_tricks.sliding_window_view(x, (k, k), axis=(2, 3))  # (N, C, H', W', k, k)
-    y = np.einsum("nchwij,ocij->nohw", win, w, optimize=True) + b[None, :, None, None]
-    n, o, hh, ww = y.shape
-    y = y[:, :, : hh // 2 * 2, : ww // 2 * 2].reshape(n, o, hh // 2, 2, ww // 2, 2).max(axis=(3, 5))
+    win = np.lib.stride_tricks.sliding_window_view(x, (k, k), axis=(3, 4))  # (N, M|1, C, H', W', k, k)
+    if x.shape[1] == 1:
+        y = np.einsum("nchwij,mocij->nmohw", win[:, 0], w, optimize=True)
+    else:
+        y = np.einsum("nmchwij,mocij->nmohw", win, w, optimize=True)
+    y = y + b[None, :, :, None, None]
+    n, m, o, hh, ww = y.shape
+    y = y[..., : hh // 2 * 2, : ww // 2 * 2].reshape(n, m, o, hh // 2, 2, ww // 2, 2).max(axis=(4, 6))
     return np.maximum(y, 0.0)
 
 
@@ -188,15 +193,15 @@ class RefusalHead:
 
     def logit(self, features: np.ndarray) -> np.ndarray:
         """(N,) the members' mean logit for :func:`head_features` rows (N, 1604)."""
+        p = {k: v[None] if self.members == 1 else v for k, v in self.params.items()}  # (M, ...)
         f = np.asarray(features, np.float32)
-        x = f[:, :1600].reshape(-1, 1, 40, 40)[:, :, CROP, CROP]
-        z = np.zeros(len(f))
-        for m in range(self.members):
-            p = {k: v if self.members == 1 else v[m] for k, v in self.params.items()}
-            h = _conv_pool_relu(_conv_pool_relu(x, p["c1w"], p["c1b"]), p["c2w"], p["c2b"]).reshape(len(f), -1)
-            h = np.maximum(np.concatenate([h, f[:, 1600:]], axis=1) @ p["f1w"] + p["f1b"], 0.0)
-            z += (h @ p["f2w"] + p["f2b"])[:, 0].astype(np.float64)
-        return z / self.members
+        n, m = len(f), self.members
+        x = f[:, None, :1600].reshape(n, 1, 1, 40, 40)[..., CROP, CROP]
+        h = _conv_pool_relu(_conv_pool_relu(x, p["c1w"], p["c1b"]), p["c2w"], p["c2b"]).reshape(n, m, -1)
+        h = np.concatenate([h, np.broadcast_to(f[:, None, 1600:], (n, m, 4))], axis=2)  # (N, M, 304)
+        h = np.maximum(np.einsum("nmk,mkj->nmj", h, p["f1w"]) + p["f1b"][None], 0.0)
+        z = np.einsum("nmk,mkj->nmj", h, p["f2w"])[..., 0] + p["f2b"][None, :, 0]
+        return z.astype(np.float64).mean(axis=1)
 
     def probability(self, features: np.ndarray) -> np.ndarray:
         """(N,) probabilities for :func:`head_features` rows (N, 1604): the logistic of the
