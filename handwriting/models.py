@@ -45,10 +45,11 @@ from common.files import atomic_write
 from handwriting.dmp import DMPConfig
 from handwriting.errors import ImageError, ModelError
 
-# The torch-free parts (the NumPy forward pass uses them too) live in handwriting.inference.
-from handwriting.inference import (
+# The torch-free parts (the NumPy model uses them too) live in handwriting.trained_model.
+from handwriting.numpy_net import IMAGE_SIZE
+from handwriting.scaling import N_OUT, ParamScaler
+from handwriting.trained_model import (
     HUMAN_STYLE,
-    IMAGE_SIZE,
     MODEL_FORMAT,
     PAPER_STYLE,
     TrainedModel,
@@ -56,7 +57,6 @@ from handwriting.inference import (
     check_model_file,
     default_model_path,
 )
-from handwriting.scaling import N_OUT, ParamScaler
 
 __all__ = [
     "IMEDNet",
@@ -355,7 +355,7 @@ class HandwritingModel(TrainedModel):
     Always in eval mode on the CPU. Build with :func:`load_model` or from training. The fields
     (``arch``, ``arch_kwargs``, ``scaler``, ``dmp_config``, ``info``, ``styles``,
     ``default_style``), their checks, ``predict_dmp``, ``predict_trajectories`` and
-    ``style_index`` are those of :class:`handwriting.inference.TrainedModel`, shared with the
+    ``style_index`` are those of :class:`handwriting.trained_model.TrainedModel`, shared with the
     NumPy model.
 
     Attributes
