@@ -88,6 +88,9 @@ class ControlPath:
         Feed-forward torque (n), for a ``position`` interface with ``torque_feedforward``.
     torque_port : OutputPort
         The controller's commanded torque (n), before saturation.
+    contact_source : TrajectorySource or None
+        The writing force's feed-forward torque (n), for an ``impedance`` interface with
+        ``contact_feedforward`` (a ``position`` one sends it with ``feedforward_source``).
     """
 
     kind: str
@@ -96,6 +99,7 @@ class ControlPath:
     accel_source: TrajectorySource | None
     feedforward_source: TrajectorySource | None
     torque_port: OutputPort
+    contact_source: TrajectorySource | None = None
 
 
 def add_controller(
@@ -150,14 +154,20 @@ def add_controller(
         )
         model = builder.AddSystem(InverseDynamics(ctrl_plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics))
         accel_src = builder.AddSystem(TrajectorySource(_dummy(n)))
-        total = builder.AddSystem(Adder(2, n))
+        total = builder.AddSystem(Adder(3 if interface.contact_feedforward else 2, n))
         builder.Connect(state_port, pd.get_input_port_estimated_state())
         builder.Connect(state_src.get_output_port(), pd.get_input_port_desired_state())
         builder.Connect(state_port, model.get_input_port_estimated_state())
         builder.Connect(accel_src.get_output_port(), model.get_input_port_desired_acceleration())
         builder.Connect(pd.get_output_port_control(), total.get_input_port(0))
         builder.Connect(model.get_output_port_generalized_force(), total.get_input_port(1))
-        return ControlPath("impedance", time_step, state_src, accel_src, None, total.get_output_port())
+        contact_src = None
+        if interface.contact_feedforward:  # the user torque libfranka adds to the impedance law
+            contact_src = builder.AddSystem(TrajectorySource(_dummy(n)))
+            builder.Connect(contact_src.get_output_port(), total.get_input_port(2))
+        return ControlPath(
+            "impedance", time_step, state_src, accel_src, None, total.get_output_port(), contact_source=contact_src
+        )
     if interface.kp is None or interface.kd is None:  # (InterfaceSpec checks it; for the type checker)
         raise ValueError("a position interface needs kp and kd")
     idc = builder.AddSystem(

@@ -173,6 +173,12 @@ class InterfaceSpec:
     compensates_friction : bool
         Whether the arm compensates its drives' Coulomb friction itself (the Panda: libfranka's
         torque command is "without gravity and friction").
+    contact_feedforward : bool
+        Whether the writing force's reaction is fed forward as a torque, ``-J_tip(q)^T n F``
+        (``F`` the pen holder's nominal writing force, ``n`` the paper normal) while the plan has
+        the pen down: the torque channel of the interface (libfranka's user torque, FRI's torque
+        overlay in position + torque mode) carries it, as a writing robot that knows the force
+        it writes with does. A pure position interface (servoj) has no such channel.
     extra : tuple[tuple[str, float], ...]
         Further documented settings (e.g. servoj's gain and lookahead).
     """
@@ -187,6 +193,7 @@ class InterfaceSpec:
     ki: float = 0.0
     torque_feedforward: bool = False
     compensates_friction: bool = False
+    contact_feedforward: bool = False
     extra: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
@@ -213,6 +220,7 @@ class InterfaceSpec:
             out["model"] = "inverse dynamics on the nominal model"
         out["torque_feedforward"] = self.torque_feedforward
         out["compensates_friction"] = self.compensates_friction
+        out["contact_feedforward"] = self.contact_feedforward
         out.update({k: v for k, v in self.extra})
         return out
 
@@ -285,6 +293,7 @@ INTERFACES: dict[str, InterfaceSpec] = {
         kp=100.0,
         kd=2.0 * math.sqrt(100.0),
         torque_feedforward=True,
+        contact_feedforward=True,
     ),
     "panda": InterfaceSpec(
         name="libfranka joint-impedance torque control (1 kHz)",
@@ -294,6 +303,7 @@ INTERFACES: dict[str, InterfaceSpec] = {
         damping=(50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0),
         torque_feedforward=True,
         compensates_friction=False,
+        contact_feedforward=True,
     ),
     "ur5e": InterfaceSpec(
         name="servoj position streaming (500 Hz) into a model-based joint PD",

@@ -28,7 +28,7 @@ import numpy as np
 from robots.measure import runs
 from robots.scene import ContactSettings, PenHolder
 
-__all__ = ["LiftTiming", "lift_timing", "lift_force", "press_offset", "retracted_compression"]
+__all__ = ["LiftTiming", "lift_timing", "lift_force", "press_offset", "pressing_force", "retracted_compression"]
 
 _G = 9.81
 
@@ -36,6 +36,14 @@ _G = 9.81
 def retracted_compression(holder: PenHolder) -> float:
     """Compression (m) at which the solenoid's pull balances the spring and the nib's weight."""
     return max(0.0, (holder.lift_force_n - holder.preload_n - holder.slider_mass_kg * _G) / holder.stiffness_n_per_m)
+
+
+def pressing_force(holder: PenHolder, contact: ContactSettings, depth_m: float) -> float:
+    """The nib's steady writing force (N) with the arm exactly ``depth_m`` into the paper: the
+    spring (with its preload) and the nib's weight against the paper, in series,
+    ``(preload + k d + m g) / (1 + k / k_paper)``."""
+    k = holder.stiffness_n_per_m
+    return (holder.preload_n + k * depth_m + holder.slider_mass_kg * _G) / (1.0 + k / contact.point_stiffness)
 
 
 @dataclass(frozen=True)

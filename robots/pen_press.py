@@ -20,7 +20,7 @@ from scipy.interpolate import CubicSpline
 
 from robots.control_commands import press_profile, press_timing, swoop_offset, swoop_support
 from robots.measure import runs
-from robots.pen_lift import LiftTiming, lift_force, lift_timing, press_offset
+from robots.pen_lift import LiftTiming, lift_force, lift_timing, press_offset, pressing_force
 from robots.registry import RobotSpec
 from robots.scene import Scene
 from robots.sim_settings import SimSettings
@@ -92,6 +92,26 @@ class PenPress:
         assert self.settings.holder is not None
         release, pull = self._lift_events(pen, times)
         return lift_force(times, pen, self.settings.holder, release, pull)
+
+    def contact_torques(self, q: np.ndarray, pen: np.ndarray) -> np.ndarray:
+        """The writing force's feed-forward torque (S, n) N m: ``-J_tip(q)^T n F`` at the pen-down
+        samples (``F``: :func:`robots.pen_lift.pressing_force` of the settings' holder and depth;
+        ``n``: the paper normal), 0 elsewhere. ``q`` (S, n) rad: the commanded positions."""
+        s = self.settings
+        out = np.zeros_like(q)
+        if s.holder is None:
+            return out
+        force = pressing_force(s.holder, s.contact, s.pen_down_depth_m)
+        plant, ctx = self._scene.plant, self._ctx
+        world, tip = plant.world_frame(), self._scene.pen_tip_frame
+        for a, b in runs(pen):
+            for k in range(a, b):
+                plant.SetPositions(ctx, q[k])
+                J = plant.CalcJacobianTranslationalVelocity(
+                    ctx, JacobianWrtVariable.kQDot, tip, np.zeros(3), world, world
+                )
+                out[k] = -force * (J.T @ self._normal)
+        return out
 
     def _lift_commands(self, q: np.ndarray, pen: np.ndarray, times: np.ndarray) -> np.ndarray:
         """The arm pressed ``pen_down_depth_m`` into the paper from before the nib's release to

@@ -172,6 +172,7 @@ def load_commands(
     v0: np.ndarray,
     a_last: np.ndarray,
     dt: float,
+    tau_contact: np.ndarray | None = None,
 ) -> np.ndarray:
     """Fill the controller's sources for one run; returns the 1 ms velocity references (S, n).
 
@@ -183,7 +184,9 @@ def load_commands(
     1 ms samples (:func:`discrete_references`; exact at the sample times where the controller
     reads them). ``position``: the positions streamed every command period and held, with
     their backward differences (:func:`robots.control.staircase`), and the feed-forward
-    torque ``M0(q) a`` of the nominal model at each tick, held likewise.
+    torque ``M0(q) a`` of the nominal model at each tick, held likewise. ``tau_contact`` (S, n)
+    N m: the writing force's feed-forward torque, when the interface sends one (every step with
+    the impedance, held per command period with the position interface's feed-forward).
     """
     S = len(times)
     v_ref, a_ref = discrete_references(q_cmd, v0, a_last, dt)
@@ -196,6 +199,9 @@ def load_commands(
         path.state_source.UpdateTrajectory(PiecewisePolynomial.FirstOrderHold(tt, xs))
         assert path.accel_source is not None
         path.accel_source.UpdateTrajectory(PiecewisePolynomial.FirstOrderHold(tt, acc))
+        if path.contact_source is not None:
+            tau = np.zeros_like(q_cmd) if tau_contact is None else tau_contact
+            path.contact_source.UpdateTrajectory(held(times, tau, dt))
         return v_ref
     idx, q_held, v_held = staircase(times, q_cmd, path.period_s, dt)
     path.state_source.UpdateTrajectory(held(times[idx], np.hstack([q_held, v_held]), dt))
@@ -206,6 +212,8 @@ def load_commands(
         for j, k in enumerate(sent):
             plant.SetPositions(ctx, q_cmd[k])
             ff[j] = plant.CalcMassMatrix(ctx) @ a_ref[k]
+        if tau_contact is not None:
+            ff += tau_contact[sent]
         path.feedforward_source.UpdateTrajectory(held(times[idx], ff, dt))
     v_ref[0] = v_held[0]
     return v_ref

@@ -311,8 +311,12 @@ class Simulator:
         plan = self._sample(trajectory)
         times = plan.times
         q_cmd = self.commands(plan.q, plan.pen, times)
+        tau_contact = None
+        if self.settings.controller != "ideal" and self.interface.contact_feedforward:
+            tau_contact = self._press.contact_torques(q_cmd, plan.pen)
+        dt = self.settings.time_step_s
         v_ref = load_commands(
-            self._path, self._ctrl_scene, self._cctx, times, q_cmd, plan.qd[0], plan.qdd[-1], self.settings.time_step_s
+            self._path, self._ctrl_scene, self._cctx, times, q_cmd, plan.qd[0], plan.qdd[-1], dt, tau_contact
         )
         lift = self._press.lift_forces(plan.pen, times)
         if self._lift_source is not None and lift is not None:

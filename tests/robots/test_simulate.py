@@ -230,11 +230,13 @@ def test_contact_only_on_pen_down(robot_run):
 # tip error while drawing 0.0072 / 0.0079 / 0.0088 mm rms and 0.0084 / 0.0096 / 0.0130 mm max,
 # ink DTW 0.0076 / 0.0088 / 0.0131 mm, joint error 3.6e-6 / 3.1e-6 / 1.5e-5 rad rms and 8.2e-6 /
 # 1.5e-5 / 3.7e-5 rad max; contact on 100 % of the pen-down samples of both strokes and 0 % of
-# the pen-up ones. Bounds: about twice those.
+# the pen-up ones. Bounds: about twice those; the ink DTW's twice 0.022 / 0.023 / 0.029 mm, the
+# figures with the planners' smoothing-spline placement in the tree at the time (the ink follows
+# the arm, the DTW is against the planned strokes).
 LIMITS = {
-    "iiwa": dict(tip_rms=0.015, tip_max=0.017, dtw=0.015, joint_rms=8e-6, joint_max=2e-5),
-    "panda": dict(tip_rms=0.016, tip_max=0.02, dtw=0.018, joint_rms=7e-6, joint_max=3e-5),
-    "ur5e": dict(tip_rms=0.018, tip_max=0.026, dtw=0.027, joint_rms=3e-5, joint_max=8e-5),
+    "iiwa": dict(tip_rms=0.015, tip_max=0.017, dtw=0.045, joint_rms=8e-6, joint_max=2e-5),
+    "panda": dict(tip_rms=0.016, tip_max=0.02, dtw=0.046, joint_rms=7e-6, joint_max=3e-5),
+    "ur5e": dict(tip_rms=0.018, tip_max=0.026, dtw=0.058, joint_rms=3e-5, joint_max=8e-5),
 }
 
 
@@ -370,16 +372,17 @@ def test_wrong_robot_or_broken_trajectory_raises():
 # --------------------------------------------------------------------------------------------
 
 # Measured, real interface (the same "4", plant and plan; the spring-loaded holder pressed 3 mm
-# with its pen lift; iiwa / panda / ur5e): tip error 1.02 / 0.50 / 0.056 mm rms and 1.91 / 0.75 /
-# 0.114 mm max, ink DTW 0.54 / 0.27 / 0.021 mm, joint error 1.6e-3 / 3.5e-4 / 7.9e-5 rad rms and
-# 4.5e-3 / 1.2e-3 / 3.6e-4 rad max, pen-down contact 99.8 / 100.0 / 100.0 % (the iiwa's first
-# stroke touches one 1 ms sample late), pen-up contact 0.00 % on all three, largest torque 0.44
-# / 0.71 / 0.66 of the limit, never saturated. (The 1 mm hover and 2 mm swoop before the pen
-# lift gave 95.5 / 97.9 / 100.0 % and 0.67 / 0.33 / 0.00 %.) Why the iiwa and the Panda miss the
-# tip aim: docs/results.md (issue 12). Bounds: errors about twice those, contact at the aim (0.5 %).
+# with its pen lift, the writing force fed forward by the iiwa and the Panda; iiwa / panda /
+# ur5e): tip error 1.11 / 0.24 / 0.056 mm rms and 1.91 / 0.42 / 0.114 mm max, ink DTW 0.67 / 0.098
+# / 0.021 mm, joint error 1.6e-3 / 3.5e-4 / 7.9e-5 rad rms and 4.5e-3 / 1.0e-3 / 3.6e-4 rad max,
+# pen-down contact 99.8 / 100.0 / 100.0 % (the iiwa's first stroke touches one 1 ms sample
+# late), pen-up contact 0.00 % on all three, largest torque 0.43 / 0.71 / 0.66 of the limit,
+# never saturated. (The 1 mm hover and 2 mm swoop before the pen lift gave 95.5 / 97.9 / 100.0 %
+# and 0.67 / 0.33 / 0.00 %.) Why the iiwa and the Panda miss the tip aim: docs/results.md (issue
+# 12). Bounds: errors about twice those, contact at the aim (0.5 %).
 REAL_LIMITS = {
-    "iiwa": dict(tip_rms=2.1, tip_max=3.8, dtw=1.1, joint_rms=3.3e-3, joint_max=9e-3, down=0.995, up=0.005),
-    "panda": dict(tip_rms=1.0, tip_max=1.5, dtw=0.53, joint_rms=7e-4, joint_max=2.5e-3, down=0.995, up=0.005),
+    "iiwa": dict(tip_rms=2.2, tip_max=3.8, dtw=1.4, joint_rms=3.3e-3, joint_max=9e-3, down=0.995, up=0.005),
+    "panda": dict(tip_rms=0.48, tip_max=0.85, dtw=0.2, joint_rms=7e-4, joint_max=2.1e-3, down=0.995, up=0.005),
     "ur5e": dict(tip_rms=0.11, tip_max=0.23, dtw=0.042, joint_rms=1.6e-4, joint_max=7.2e-4, down=0.995, up=0.005),
 }
 
@@ -541,3 +544,23 @@ def test_swoop_offset_crosses_the_paper_fast_at_the_events():
     both = first + second
     assert np.all(both[(t > 0.54) & (t < 0.56)] == pytest.approx(-hover))
     assert np.interp(0.6, t, both) == pytest.approx(x_in, abs=2e-7) and both[-1] == pytest.approx(0.0)
+
+
+def test_the_writing_force_is_fed_forward_where_the_interface_has_a_torque_channel(real_run):
+    spec, sim, plan, res = real_run
+    from robots.pen_lift import pressing_force
+
+    ctrl = sim.describe()["controller"]
+    assert ctrl["contact_feedforward"] is (spec.name != "ur5e")  # servoj has no torque channel
+    tau = sim._press.contact_torques(res.q_cmd, res.pen_down)
+    assert np.all(tau[~res.pen_down] == 0.0) and np.all(np.any(tau[res.pen_down] != 0.0, axis=1))
+    # Virtual work: tau . dq = -F n . (tip displacement), the arm pushing down with the force the
+    # holder writes with (checked against forward kinematics).
+    s = sim.settings
+    force = pressing_force(s.holder, s.contact, s.pen_down_depth_m)
+    assert 1.1 < force < 1.3  # 1.22 N for the default holder pressed 3 mm
+    k = int(np.flatnonzero(res.pen_down)[10])
+    dq = 1e-6 * np.linspace(1.0, -0.5, spec.dof)
+    tips = sim.tip_positions(np.stack([res.q_cmd[k] + dq, res.q_cmd[k] - dq]))
+    dz = float((tips[0] - tips[1]) @ spec.writing_area.normal) / 2.0
+    assert float(tau[k] @ dq) == pytest.approx(-force * dz, rel=1e-4)
