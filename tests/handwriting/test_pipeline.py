@@ -35,39 +35,40 @@ ROBOTS = ("iiwa", "panda", "ur5e")
 DIGITS = tuple(range(10))
 
 # The real interface (the default controller; issue 12), the spring-loaded pen holder pressed
-# 3 mm with its pen lift: per robot and digit 0-9, bounds on the tip rms, tip max and ink DTW
-# (mm), twice the figures measured with python bench/tracking.py (docs/results.md, issue 12:
-# worst tip rms 1.41 / 0.66 / 0.076 mm, max 2.18 / 0.99 / 0.150 mm, ink DTW 1.05 / 0.46 / 0.042
-# mm, iiwa / panda / ur5e); contact at the aim on every robot (measured pen-down 99.71-99.86 /
-# 100.0 / 100.0 %, pen-up 0.00 % on all three), every stroke drawn once. Why the iiwa and the
-# Panda miss the tip aim (0.1 / 0.3 mm): docs/results.md.
+# 3 mm with its pen lift, the writing force fed forward by the iiwa and the Panda: per robot and
+# digit 0-9, bounds on the tip rms, tip max and ink DTW (mm), twice the figures measured with
+# python bench/tracking.py (docs/results.md, issue 12: worst tip rms 1.48 / 0.46 / 0.076 mm, max
+# 2.18 / 0.72 / 0.150 mm, ink DTW 1.16 / 0.40 / 0.042 mm, iiwa / panda / ur5e); contact at the
+# aim on every robot (measured pen-down 99.71-99.86 / 100.0 / 100.0 %, pen-up 0.00 % on all
+# three), every stroke drawn once. Why the iiwa and the Panda miss the tip aim (0.1 / 0.3 mm):
+# docs/results.md.
 TRACKING_MM = {
     "iiwa": (
-        (2.4, 3.8, 2.1),
-        (2.1, 3.4, 0.67),
-        (2.4, 4.2, 1.5),
-        (2.3, 3.9, 1.8),
+        (2.6, 3.9, 2.0),
+        (2.3, 3.4, 0.7),
+        (2.5, 4.2, 1.5),
+        (2.3, 3.9, 1.7),
         (2.4, 4.3, 1.4),
-        (2.7, 4.3, 1.9),
-        (2.9, 4.4, 2.1),
-        (2.5, 4.1, 1.5),
-        (1.9, 4.0, 1.3),
-        (2.2, 3.9, 1.3),
+        (2.7, 4.3, 1.8),
+        (3.0, 4.4, 2.4),
+        (2.6, 4.1, 1.7),
+        (2.1, 4.0, 1.4),
+        (2.2, 3.9, 1.4),
     ),
     "panda": (
-        (1.2, 1.9, 0.78),
-        (1.3, 2.0, 0.24),
-        (1.3, 1.9, 0.91),
-        (1.4, 1.8, 0.93),
-        (1.3, 2.0, 0.53),
-        (1.4, 1.9, 0.75),
-        (1.3, 2.0, 0.66),
-        (1.4, 2.0, 0.66),
-        (1.2, 1.9, 0.73),
-        (1.3, 1.8, 0.72),
+        (0.9, 1.5, 0.65),
+        (0.7, 1.1, 0.22),
+        (0.7, 0.96, 0.57),
+        (0.65, 1.1, 0.44),
+        (0.78, 1.4, 0.31),
+        (0.61, 0.85, 0.53),
+        (0.93, 1.3, 0.81),
+        (0.63, 0.83, 0.36),
+        (0.8, 1.3, 0.57),
+        (0.63, 0.91, 0.41),
     ),
     "ur5e": (
-        (0.15, 0.3, 0.068),
+        (0.15, 0.3, 0.069),
         (0.11, 0.23, 0.067),
         (0.14, 0.31, 0.071),
         (0.12, 0.21, 0.071),
@@ -76,7 +77,7 @@ TRACKING_MM = {
         (0.16, 0.3, 0.085),
         (0.15, 0.29, 0.067),
         (0.14, 0.27, 0.08),
-        (0.12, 0.25, 0.08),
+        (0.12, 0.25, 0.081),
     ),
 }
 BOUNDS = {robot: {"down": 0.995, "up": 0.005, "strokes": 1} for robot in ROBOTS}
@@ -184,41 +185,41 @@ def test_ideal_controller_for_comparison(robot, digit, pipelines, tmp_path):
 
 # The jerk-free plan (--no-jerk-limit), real interface: per robot and digit, twice the tip rms,
 # tip max and ink DTW (mm) measured with python bench/tracking.py --no-jerk-limit --controllers
-# real (worst tip rms 1.57 / 0.66 / 0.076 mm, max 2.49 / 0.99 / 0.150 mm, ink DTW 1.17 / 0.47 /
-# 0.042 mm; pen-down contact 99.61-99.86 / 100.0 / 100.0 %, pen-up 0.00 %, iiwa / panda / ur5e);
+# real (worst tip rms 1.65 / 0.46 / 0.076 mm, max 2.46 / 0.72 / 0.150 mm, ink DTW 1.26 / 0.40 /
+# 0.042 mm; pen-down contact 99.61-100.0 / 100.0 / 100.0 %, pen-up 0.00 %, iiwa / panda / ur5e);
 # contact at the aim.
 NO_JERK_MM = {
     "iiwa": (
-        (2.4, 3.6, 2.1),
-        (2.3, 3.6, 0.65),
-        (2.4, 4.2, 1.4),
-        (2.3, 3.9, 1.8),
-        (2.5, 4.1, 1.4),
-        (3.1, 5.0, 2.2),
-        (3.2, 4.8, 2.4),
-        (2.9, 4.5, 1.9),
-        (1.8, 3.7, 1.3),
-        (2.1, 4.2, 1.4),
+        (2.5, 3.7, 2.0),
+        (2.4, 3.6, 0.73),
+        (2.6, 4.2, 1.6),
+        (2.4, 3.9, 1.7),
+        (2.5, 4.2, 1.4),
+        (3.1, 5.0, 2.1),
+        (3.3, 4.9, 2.6),
+        (2.9, 4.2, 2.2),
+        (1.7, 3.7, 1.3),
+        (2.2, 4.2, 1.4),
     ),
     "panda": (
-        (1.2, 1.9, 0.8),
-        (1.3, 2.0, 0.25),
-        (1.3, 1.9, 0.91),
-        (1.4, 1.8, 0.93),
-        (1.3, 1.9, 0.53),
-        (1.4, 1.9, 0.77),
-        (1.3, 2.0, 0.67),
-        (1.4, 2.0, 0.68),
-        (1.2, 1.9, 0.73),
-        (1.3, 1.8, 0.73),
+        (0.91, 1.5, 0.65),
+        (0.7, 1.1, 0.22),
+        (0.7, 0.95, 0.57),
+        (0.66, 1.1, 0.43),
+        (0.77, 1.4, 0.31),
+        (0.62, 0.85, 0.53),
+        (0.93, 1.3, 0.81),
+        (0.62, 0.84, 0.37),
+        (0.79, 1.3, 0.57),
+        (0.63, 0.91, 0.42),
     ),
     "ur5e": (
         (0.15, 0.3, 0.07),
         (0.11, 0.23, 0.068),
-        (0.14, 0.31, 0.07),
+        (0.14, 0.31, 0.071),
         (0.12, 0.21, 0.072),
         (0.14, 0.29, 0.059),
-        (0.12, 0.23, 0.069),
+        (0.12, 0.23, 0.07),
         (0.16, 0.3, 0.085),
         (0.15, 0.3, 0.07),
         (0.14, 0.27, 0.08),
