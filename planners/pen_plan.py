@@ -268,19 +268,25 @@ def _dedupe(p: np.ndarray, tol: float) -> np.ndarray:
 
 _QUINTIC = 5
 _SEARCH = 5
+_BETWEEN = 2.0  # between samples, within this times the tolerance of the PCHIP curve
 
 
 def _smoothing_spline(uv: np.ndarray, chord: np.ndarray, tol: float) -> Callable[[np.ndarray], np.ndarray] | None:
     """A quintic smoothing spline (FITPACK ``splprep`` over chord length ``chord`` (M,), m) of
-    ``uv`` (M, 2) within ``tol`` (m) of every sample, as a function of chord length (N,) ->
-    (N, 2); None when FITPACK fails or warns.
+    ``uv`` (M, 2) within ``tol`` (m) of every sample and within ``_BETWEEN tol`` of the PCHIP
+    curve through them at 1/4, 1/2 and 3/4 of every interval (where a spline could ring; PCHIP
+    itself is only an estimate there), as a function of chord length
+    (N,) -> (N, 2); None when no fit is within ``tol`` or FITPACK fails or warns.
 
     The smoothing factor ``s`` (the sum of squared distances FITPACK allows) starts at
     ``M tol^2 / 20`` (where the handwriting strokes measured come out near ``tol``); the largest
-    distance grows about as ``sqrt(s)``, so ``s`` is rescaled by
-    ``(0.85 tol / distance)^2`` at most ``_SEARCH`` times and the smoothest fit within ``tol``
-    kept (the interpolating quintic, ``s = 0``, when none is)."""
+    distance grows about as ``sqrt(s)``, so ``s`` is rescaled by ``(0.85 tol / distance)^2`` at
+    most ``_SEARCH`` times and the smoothest fit within ``tol`` kept (else the interpolating
+    quintic, ``s = 0``, if it is within ``tol``)."""
     u = chord / chord[-1]
+    mid = (u[:-1, None] + np.diff(u)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]).ravel()
+    ref = np.r_[uv, PchipInterpolator(u, uv, axis=0)(mid)]
+    at = np.r_[u, mid]
 
     def fit(s: float) -> tuple[Any, float] | None:
         with warnings.catch_warnings():
@@ -289,8 +295,8 @@ def _smoothing_spline(uv: np.ndarray, chord: np.ndarray, tol: float) -> Callable
                 tck, _ = splprep([uv[:, 0], uv[:, 1]], u=u, s=s, k=_QUINTIC)
             except (ValueError, RuntimeWarning, TypeError):
                 return None
-        dev = float(np.max(np.hypot(*(np.column_stack(splev(u, tck)) - uv).T)))
-        return tck, dev
+        d = np.hypot(*(np.column_stack(splev(at, tck)) - ref).T)
+        return tck, max(float(d[: len(u)].max()), float(d[len(u) :].max()) / _BETWEEN)
 
     s = len(uv) * tol * tol / 20.0
     best: tuple[Any, float, float] | None = None  # (tck, distance, s) of the smoothest fit within tol
@@ -305,26 +311,43 @@ def _smoothing_spline(uv: np.ndarray, chord: np.ndarray, tol: float) -> Callable
         s *= min(max((0.85 * tol / max(got[1], 1e-15)) ** 2, 1.0 / 16.0), 4.0)
     if best is None:
         got = fit(0.0)
-        if got is None:
+        if got is None or got[1] > tol:
             return None
         best = (got[0], got[1], 0.0)
     tck = best[0]
     return lambda c: np.column_stack(splev(np.asarray(c, float) / chord[-1], tck))
 
 
-def _resample_stroke(uv: np.ndarray, spacing: float, smoothing: float = 0.0) -> np.ndarray:
-    """Smooth resampling of a 2-D stroke every ~``spacing`` m: along a quintic smoothing spline
-    within ``smoothing`` m of every sample (:func:`_smoothing_spline`; strokes of more than
-    five samples), else PCHIP over chord length."""
+def _resample_stroke(uv: np.ndarray, spacing: float, smoothing: float = 0.0, corner_rad: float = math.pi) -> np.ndarray:
+    """Smooth resampling of a 2-D stroke (M, 2) every ~``spacing`` m.
+
+    With ``smoothing`` > 0 a stroke of more than five samples is cut at its cusps (samples
+    where it turns more than ``corner_rad`` and 90 degrees: a spline would overshoot there; the
+    resampled stroke has a corner there anyway) and each section follows a quintic smoothing
+    spline within ``smoothing`` m of it (:func:`_smoothing_spline`; PCHIP for a section of at
+    most five samples or where no spline is close enough), its ends on the section's end
+    samples. Otherwise PCHIP over chord length through the whole stroke."""
     uv = _dedupe(uv, 1e-9)
     if len(uv) == 1:
         return uv
+    if smoothing <= 0.0 or len(uv) <= _QUINTIC:
+        return _resample_section(uv, spacing, 0.0)
+    cuts = [0, *_corners(uv, max(corner_rad, 0.5 * math.pi)), len(uv) - 1]
+    parts = [_resample_section(uv[a : b + 1], spacing, smoothing) for a, b in zip(cuts[:-1], cuts[1:])]
+    return np.concatenate([parts[0], *(p[1:] for p in parts[1:])])
+
+
+def _resample_section(uv: np.ndarray, spacing: float, smoothing: float) -> np.ndarray:
+    """Uniform arc-length samples every ~``spacing`` m of a section (M >= 2, no repeats) along
+    its smoothing spline (``smoothing`` > 0, more than five samples, one within ``smoothing``)
+    or PCHIP; a straight line for two samples."""
     chord = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(uv, axis=0), axis=1))]
     if len(uv) == 2:
         n = max(2, int(math.ceil(chord[-1] / spacing)) + 1)
         w = np.linspace(0.0, 1.0, n)[:, None]
         return (1 - w) * uv[0] + w * uv[1]
     f = _smoothing_spline(uv, chord, smoothing) if smoothing > 0.0 and len(uv) > _QUINTIC else None
+    pinned = f is not None
     if f is None:
         f = PchipInterpolator(chord, uv, axis=0)
     # Arc length of the smooth curve, then uniform samples along it.
@@ -333,7 +356,10 @@ def _resample_stroke(uv: np.ndarray, spacing: float, smoothing: float = 0.0) -> 
     c = f(u)
     arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))]
     n = max(2, int(math.ceil(arc[-1] / spacing)) + 1)
-    return f(np.interp(np.linspace(0.0, arc[-1], n), arc, u))
+    out = f(np.interp(np.linspace(0.0, arc[-1], n), arc, u))
+    if pinned:  # the spline passes within ``smoothing`` of the ends: put them on the samples
+        out[0], out[-1] = uv[0], uv[-1]
+    return out
 
 
 def _corners(p: np.ndarray, angle: float) -> list[int]:
@@ -473,7 +499,7 @@ def _strokes_in_world(
     strokes_w = []
     corner_sets = []
     for uv in uv_strokes:
-        r = _resample_stroke(uv, settings.spacing_m, settings.smoothing_m)
+        r = _resample_stroke(uv, settings.spacing_m, settings.smoothing_m, angle)
         corner_sets.append(_corners(r, angle))
         strokes_w.append(origin + r[:, :1] * right + r[:, 1:2] * up)
     return strokes_w, corner_sets

@@ -109,9 +109,9 @@ def test_random_paths_every_limit_jerk_included(planner, make_random_plan, seed)
         s = p.law(np.linspace(0.0, p.duration, 400))[0]
         np.testing.assert_allclose(p.path(s), f.path(s), atol=1e-12)
     # Duration: the jerk-free TOPP-RA plan of the same pieces, and the price of the jerk limit
-    # (seed 21: 1.016-1.022x on the three arms; seeds 1-5: at most 1.043x with the local
-    # slow-down, 1.057x without it; the jerk-free plan's jerk by finite differences passes the
-    # limit many times over).
+    # (seed 21: 1.015-1.021x on the three arms, seeds 1-5 at most 1.036x, with the strokes'
+    # smoothing spline; 1.016-1.022x and 1.043x on PCHIP strokes; the jerk-free plan's jerk by
+    # finite differences passes the limit many times over).
     assert traj.jerk_free_duration == pytest.approx(free.duration, rel=5e-3)  # unrefined grid (refine_free)
     assert free.duration < traj.duration <= 1.05 * free.duration
     assert check_limits(free, spec).max_jerk_ratio > 1.5

@@ -105,6 +105,25 @@ def test_strokes_are_smoothed_within_the_tolerance():
         PlacementSettings(smoothing_m=-1e-5)
 
 
+def test_a_cusp_cuts_the_smoothing_and_nothing_rings():
+    """A hairpin (out 20 mm, back 0.05 mm beside it: a 169 degree turn at one sample; at the
+    cusps of the random test strokes one spline through the whole stroke overshot the PCHIP
+    curve by 0.14-0.34 mm): the stroke is smoothed on either side of the cusp, every waypoint within 2 x ``smoothing_m`` of the PCHIP curve (plus
+    the 1.3 um of its dense sampling), the cusp sample itself a waypoint and a corner."""
+    out = np.column_stack([np.arange(0.0, 20.0, 0.25) ** 1.02, 0.02 * np.sin(np.arange(80) / 9.0)])
+    back = out[::-1][1:] + [0.0, 0.05]
+    stroke = np.r_[out, back] + 5.0
+    uv = strokes_to_paper([stroke], m_per_px=0.001)[0]
+    chord = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(uv, axis=0), axis=1))]
+    dense = PchipInterpolator(chord, uv, axis=0)(np.linspace(0.0, chord[-1], 40001))
+    r = _resample_stroke(uv, 0.5e-3, 1e-5, np.radians(35.0))
+    off = np.min(np.linalg.norm(r[:, None, :] - dense[None, :, :], axis=2), axis=1)
+    assert off.max() <= 2e-5 + 1.5e-6
+    assert np.min(np.linalg.norm(r - uv[79], axis=1)) == 0.0  # the cusp sample
+    plan = place_strokes([stroke], area=AREA, m_per_px=0.001)
+    assert len(plan.breaks) >= 4  # ends, pen events and the cusp
+
+
 def test_pen_moves_approach_hop_and_lift():
     a = np.array([[10.0, 10.0], [15.0, 12.0], [20.0, 10.0]])
     b = np.array([[25.0, 30.0], [30.0, 25.0]])
