@@ -9,9 +9,10 @@ The plan is a polyline of waypoints in the world frame:
 * an optional start (the pen tip at the robot's home pose), a straight move to a point
   ``approach_m`` above the first stroke's start and a straight descent onto the paper;
 * each stroke on the paper (``pen_down``), resampled by arc length every ``spacing_m`` along a
-  quintic smoothing spline that stays within ``smoothing_m`` (10 um) of every input sample (a
-  curve without the curvature jumps of a piecewise-cubic interpolant, whose joint-space image
-  would need jerk-limited slow-downs at every sample; PCHIP with ``smoothing_m = 0``);
+  quintic smoothing spline that stays within ``smoothing_m`` (10 um) of every input sample and
+  twice that of the PCHIP curve between them, cut at cusps (a curve without the curvature
+  jumps of PCHIP, whose joint-space image needed jerk-limited slow-downs at every sample;
+  PCHIP with ``smoothing_m = 0``);
 * between strokes a smooth pen-up hop (a cubic Bezier that leaves and meets the paper
   vertically and peaks ``lift_m`` above it);
 * a straight lift of ``lift_m`` after the last stroke.
@@ -155,9 +156,9 @@ class PlacementSettings:
     margin_m : float
         Strokes must stay this far inside the writing area's edges (m).
     smoothing_m : float
-        The stroke through its samples is a quintic smoothing spline within this distance (m)
-        of every sample (the smoothest such spline up to a bisection of FITPACK's smoothing
-        factor); 0: the PCHIP interpolant (C1 only).
+        Each stroke (more than five samples; cut at its cusps) follows a quintic smoothing
+        spline within this distance (m) of every sample and twice it of the PCHIP curve between
+        samples (see :func:`_smoothing_spline`); 0: the PCHIP interpolant (C1 only).
     """
 
     spacing_m: float = 0.5e-3
