@@ -489,7 +489,12 @@ def _train(args: argparse.Namespace, model, t0: float) -> None:
         f2, l2 = training_rows(ex)
         feats, labels = np.concatenate([feats, f2]), np.concatenate([labels, l2])
     seeds = [int(v) for v in args.seeds.split(",")]
-    head = RefusalHead(stack_heads([train_head(feats, labels, seed=sd, epochs=args.epochs) for sd in seeds]), 0.5)
+    if args.members:  # networks trained before (one --train run per seed, e.g. in parallel)
+        members = [load_head(Path(f)) for f in args.members.split(",")]
+        seeds = [json.loads(h.info)["seed"] for h in members]
+    else:
+        members = [train_head(feats, labels, seed=sd, epochs=args.epochs) for sd in seeds]
+    head = RefusalHead(stack_heads(members), 0.5)
     tu = _scored("tune", args.per_set, model, args.cache)
     real = np.concatenate([picture_scores(tu[n][0], tu[n][1], head.probability(tu[n][2])) for n in REAL_SETS])
     thr = tune_threshold(real, args.target)
@@ -529,6 +534,11 @@ def main() -> None:
     ap.add_argument("--target", type=float, default=0.004, help="real pictures the tuned threshold may refuse")
     ap.add_argument("--epochs", type=int, default=40, help="training epochs of the head")
     ap.add_argument("--seeds", default="0", help="comma-separated seeds: one network each, their logits averaged")
+    ap.add_argument(
+        "--members",
+        default="",
+        help="with --train: stack these head files (each from --train with one seed) instead of training",
+    )
     ap.add_argument(
         "--extra-per-set", type=int, default=0, help="also train on this many extra non-digits per kind (seed 3)"
     )
