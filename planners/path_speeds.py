@@ -1,8 +1,10 @@
 """TOPP-RA path speeds of one retimed piece: its constraints, extra path-speed bounds, the time law.
 
-* :func:`toppra_speeds`: TOPP-RA's time-optimal rest-to-rest path speeds on a grid under joint
-  velocity and acceleration limits (:func:`joint_constraints`, cached) and an optional bound on
-  the path speed (:class:`PathSpeedBound`; :func:`constant_bound`, :func:`tip_speed_bound`);
+* :func:`path_speeds`: TOPP-RA's time-optimal rest-to-rest path speeds on a grid under joint
+  velocity and acceleration limits and an optional bound on the path speed
+  (:func:`constant_bound`, :func:`tip_speed_bound`), by a solver that uses the structure of
+  these constraints (the default) or by the toppra library (:func:`joint_constraints`, cached,
+  and :class:`PathSpeedBound`);
 * :func:`time_law`: the grid times and constant path accelerations of such a profile;
 * :func:`trapezoid`, :func:`straight_bounds`: the exact profile of a straight joint move.
 
@@ -28,8 +30,6 @@ __all__ = [
     "joint_constraints",
     "constant_bound",
     "tip_speed_bound",
-    "toppra_speeds",
-    "reachability_speeds",
     "path_speeds",
     "SpeedSolver",
     "time_law",
@@ -107,23 +107,25 @@ def constant_bound(cap: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     return bound
 
 
-def toppra_speeds(
-    tp,
-    grid: np.ndarray,
-    vl: np.ndarray,
-    al: np.ndarray,
-    n_waypoints: int,
-    speed_bound: Callable[[np.ndarray], np.ndarray] | None = None,
-) -> np.ndarray:
-    """TOPP-RA's time-optimal path speeds (N,) on ``grid`` from rest to rest (``speed_bound``:
-    an extra bound on the path speed at the grid points)."""
+def _toppra_library(path: CubicSpline, grid: np.ndarray, vl, al, speed_bound) -> np.ndarray | None:
+    """toppra's own TOPP-RA (seidel solver, interpolation discretisation) on ``grid``: the path
+    speeds (N,), or None when it finds none."""
     constraints = joint_constraints(vl, al)
     if speed_bound is not None:
         constraints = constraints + [PathSpeedBound(speed_bound)]
     inst = toppra.algorithm.TOPPRA(
-        constraints, tp, gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel"
+        constraints,
+        toppra.SplineInterpolator(path.x, path(path.x)),
+        gridpoints=grid,
+        solver_wrapper="seidel",
+        parametrizer="ParametrizeConstAccel",
     )
-    _, sd, _ = inst.compute_parameterization(0.0, 0.0)
+    return inst.compute_parameterization(0.0, 0.0)[1]
+
+
+def _rest_to_rest(sd: np.ndarray | None, n_waypoints: int) -> np.ndarray:
+    """Path speeds (N,) clipped at 0, both ends at rest; LimitsError when there are none or
+    some are not finite (no feasible parameterisation)."""
     if sd is None or not np.all(np.isfinite(sd)):
         raise LimitsError(
             f"TOPP-RA found no time parameterisation within the joint limits for a piece of {n_waypoints} waypoints"
@@ -133,17 +135,11 @@ def toppra_speeds(
     return sd
 
 
-def reachability_speeds(
-    path: CubicSpline,
-    grid: np.ndarray,
-    vl: np.ndarray,
-    al: np.ndarray,
-    n_waypoints: int,
-    speed_bound: Callable[[np.ndarray], np.ndarray] | None = None,
-) -> np.ndarray:
+def _reachability(path: CubicSpline, grid: np.ndarray, vl, al, speed_bound) -> np.ndarray:
     """TOPP-RA's time-optimal rest-to-rest path speeds (N,) on ``grid`` (N,), computed here.
 
-    The same problem as :func:`toppra_speeds` (the reachability analysis of Pham & Pham 2018:
+    The same problem as toppra's (:func:`_toppra_library`; the reachability analysis of Pham &
+    Pham 2018:
     the joint velocity limits ``vl`` (n,) as bounds on ``x = sd^2`` at every grid point, the
     acceleration limits ``al`` (n,) on ``q'(s) u + q''(s) x`` with toppra's interpolation
     discretisation, i.e. at both ends of every interval with ``x_{i+1} = x_i + 2 d_i u_i``,
@@ -159,25 +155,13 @@ def reachability_speeds(
     * the forward pass takes the largest ``u`` that stays in the next controllable set.
 
     Only the two scalar recursions are sequential (plain floats). Tested against toppra's
-    seidel solver (the durations agree to 1e-6).
-
-    Raises
-    ------
-    LimitsError
-        No controllable profile (the limits leave the piece no feasible speed).
+    seidel solver (the durations agree to 1e-5).
     """
     grid = np.asarray(grid, float)
     r, w, x_max = _rows(path, grid, vl, al, speed_bound)
     d2 = 2.0 * np.diff(grid)
     K = _controllable(r, w, x_max, d2)
-    x = _forward(r, w, K, d2)
-    if not np.all(np.isfinite(x)):
-        raise LimitsError(
-            f"TOPP-RA found no time parameterisation within the joint limits for a piece of {n_waypoints} waypoints"
-        )
-    sd = np.sqrt(np.maximum(x, 0.0))
-    sd[0] = sd[-1] = 0.0
-    return sd
+    return np.sqrt(np.maximum(_forward(r, w, K, d2), 0.0))  # nan and inf stay not finite
 
 
 def _rows(
@@ -267,7 +251,7 @@ def _forward(r: np.ndarray, w: np.ndarray, K: np.ndarray, h2: np.ndarray) -> np.
 
 
 SpeedSolver = Literal["reachability", "toppra"]
-"""``"reachability"``: :func:`reachability_speeds` (the default); ``"toppra"``: the toppra library."""
+"""``"reachability"``: :func:`_reachability` (the default); ``"toppra"``: the toppra library."""
 
 
 def path_speeds(
@@ -279,14 +263,26 @@ def path_speeds(
     speed_bound: Callable[[np.ndarray], np.ndarray] | None = None,
     solver: SpeedSolver = "reachability",
 ) -> np.ndarray:
-    """TOPP-RA's time-optimal rest-to-rest path speeds (N,) on ``grid`` along ``path`` by
-    ``solver`` (see :func:`reachability_speeds` and :func:`toppra_speeds`)."""
+    """TOPP-RA's time-optimal rest-to-rest path speeds (N,) on ``grid`` (N,) along ``path``
+    (``q(s)``) under joint velocity and acceleration limits ``vl``, ``al`` (n,) and an optional
+    bound on the path speed at the grid points, by ``solver``: the structured solver
+    :func:`_reachability` (the default, about 3x faster) or the toppra library.
+
+    Raises
+    ------
+    LimitsError
+        No feasible parameterisation (``n_waypoints`` names the piece's size in the message).
+    ValueError
+        An unknown solver.
+    """
+    sd: np.ndarray | None
     if solver == "reachability":
-        return reachability_speeds(path, grid, vl, al, n_waypoints, speed_bound)
-    if solver == "toppra":
-        tp = toppra.SplineInterpolator(path.x, path(path.x))
-        return toppra_speeds(tp, grid, vl, al, n_waypoints, speed_bound)
-    raise ValueError(f"unknown path-speed solver {solver!r} (choose from reachability, toppra)")
+        sd = _reachability(path, np.asarray(grid, float), vl, al, speed_bound)
+    elif solver == "toppra":
+        sd = _toppra_library(path, grid, vl, al, speed_bound)
+    else:
+        raise ValueError(f"unknown path-speed solver {solver!r} (choose from reachability, toppra)")
+    return _rest_to_rest(sd, n_waypoints)
 
 
 def straight_bounds(

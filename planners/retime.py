@@ -96,9 +96,9 @@ class RetimeSettings:
         jerk-free, constant-acceleration plan.
     jerk : JerkSettings
     solver : str
-        How TOPP-RA's problem is solved: ``"reachability"`` (:func:`planners.path_speeds.
-        reachability_speeds`, the default, about 3x faster) or ``"toppra"`` (the toppra library,
-        seidel solver); the same profiles to about 1e-5.
+        How TOPP-RA's problem is solved (:func:`planners.path_speeds.path_speeds`):
+        ``"reachability"`` (with the structure of the constraints, the default, about 3x faster)
+        or ``"toppra"`` (the toppra library, seidel solver); the same profiles to about 1e-5.
     """
 
     grid_per_interval: int = 3

@@ -6,10 +6,9 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from planners._toppra import toppra
 from planners.errors import LimitsError
 from planners.jerk import jerk_speed_cap
-from planners.path_speeds import constant_bound, path_speeds, reachability_speeds, time_law, toppra_speeds
+from planners.path_speeds import constant_bound, path_speeds, time_law
 from planners.retime import RetimeSettings, retime
 
 
@@ -45,10 +44,9 @@ def test_reachability_solver_is_toppra(planner, make_random_plan, seed):
     spec = planner.spec
     n = 0
     for path, grid in _pieces(planner, make_random_plan, seed):
-        tp = toppra.SplineInterpolator(path.x, path(path.x))
         for bound in (None, constant_bound(jerk_speed_cap(path, grid, spec.j_max, 0.9))):
-            ours = reachability_speeds(path, grid, spec.v_max, spec.a_max, len(path.x), bound)
-            ref = toppra_speeds(tp, grid, spec.v_max, spec.a_max, len(path.x), bound)
+            ours = path_speeds(path, grid, spec.v_max, spec.a_max, len(path.x), bound)
+            ref = path_speeds(path, grid, spec.v_max, spec.a_max, len(path.x), bound, "toppra")
             assert time_law(grid, ours)[0][-1] == pytest.approx(time_law(grid, ref)[0][-1], rel=2e-5)
             np.testing.assert_allclose(ours, ref, atol=1e-3 * ref.max())
             rv, ra = _ratios(path, grid, ours, spec.v_max, spec.a_max)
