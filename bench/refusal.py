@@ -448,7 +448,7 @@ def _scored(split: str, per_set: int, model, cache: Path | None) -> dict:
 
 
 def _rates(results: dict, head: RefusalHead) -> None:
-    wrong_real = total_real = wrong_fake = total_fake = 0
+    wrong_real = total_real = wrong_fake = total_fake = listed_wrong = listed_total = 0
     for name in REAL_SETS + FAKE_SETS:
         seg, owners, feats = results[name]
         sc = picture_scores(seg, owners, head.probability(feats) if len(feats) else np.zeros(0))
@@ -460,10 +460,16 @@ def _rates(results: dict, head: RefusalHead) -> None:
         )
         if name in REAL_SETS:
             wrong_real, total_real = wrong_real + int(r.sum()), total_real + len(r)
+            if name != "synthetic":
+                listed_wrong, listed_total = listed_wrong + int(r.sum()), listed_total + len(r)
         else:
             wrong_fake, total_fake = wrong_fake + int((~r).sum()), total_fake + len(r)
     print(
         f"real digits wrongly refused: {wrong_real}/{total_real} = {100 * wrong_real / total_real:.2f} % (goal <= 0.5 %)"
+    )
+    print(
+        f"  without the generated digits (the issue's list: MNIST, examples, photographed): "
+        f"{listed_wrong}/{listed_total} = {100 * listed_wrong / max(listed_total, 1):.2f} %"
     )
     print(
         f"non-digits wrongly accepted: {wrong_fake}/{total_fake} = {100 * wrong_fake / total_fake:.2f} % (goal <= 5 %)"

@@ -20,16 +20,16 @@ For each digit (its 40 x 40 network input ``x`` and predicted path, both in netw
   ink, such as a second shape, left far from the path).
 
 These figures alone overlap too much (a letter's ink is often as close to some digit's path as
-a sloppy MNIST digit's), so the decision is a small learned head (:class:`RefusalHead`, a
-two-convolution network run in NumPy, ``handwriting/weights/refusal.npz``, about 100 kB) that
-reads the 40 x 40 network input and the four figures and gives the probability that the ink is
-a digit.
+a sloppy MNIST digit's), so the decision is a small learned head (:class:`RefusalHead`: four
+two-convolution networks trained with different seeds, their logits averaged, run in NumPy;
+``handwriting/weights/refusal.npz``, 181 kB) that reads the 40 x 40 network input and the four
+figures and gives the probability that the ink is a digit.
 A digit is refused below the head's threshold. The head was trained on the ``train`` split of
 the sets of ``bench/refusal.py`` (real digits: MNIST *training* images outside the evaluation
-ranges, photographed-looking versions of them; non-digits: noise, random shapes, scribbles,
-Hershey letters), its threshold tuned on the ``tune`` split and the error rates measured on
-the ``report`` split (other seeds, MNIST *test* images): docs/results.md ("Refusing
-non-digits", issue 17).
+ranges, photographed-looking and generated digits; non-digits: noise, random shapes,
+scribbles, Hershey letters, and extra shapes, letters, polygons, stars and grids), its
+threshold tuned on the ``tune`` split and the error rates measured on the ``report`` split
+(other seeds, MNIST *test* images): docs/results.md ("Refusing non-digits", issue 17).
 """
 
 from __future__ import annotations
@@ -310,7 +310,7 @@ def check_digits(
     for i, fit in enumerate(fits):
         if prob[i] < head.threshold:
             why = why_not_a_digit(fit, settings) or "its strokes do not read as one of the digits the network knows"
-            why = f"{why}; digit score {prob[i]:.2f}, needs {head.threshold:.2f}"
+            why = f"{why}; digit score {prob[i]:.2g}, needs {head.threshold:.2g}"
             x0, y0, x1, y1 = boxes[i]
             where = "the ink" if len(fits) == 1 else f"the ink at x = {x0:.0f}-{x1:.0f}, y = {y0:.0f}-{y1:.0f} px"
             raise NotADigitError(

@@ -14,7 +14,16 @@ from PIL import Image
 from handwriting import pipeline as P
 from handwriting.cli import main
 from handwriting.errors import NotADigitError
-from handwriting.refuse import HEAD_FILE, InkFit, check_digits, head_features, ink_fit, load_head
+from handwriting.refuse import (
+    HEAD_FILE,
+    InkFit,
+    RefusalHead,
+    check_digits,
+    head_features,
+    ink_fit,
+    ink_fits,
+    load_head,
+)
 from handwriting.segment import preprocess_digits
 
 REPO = Path(__file__).resolve().parents[2]
@@ -97,8 +106,9 @@ def test_the_examples_pass(name, pipelines):
 
 
 def test_real_mnist_digits_pass_and_their_fit_is_close(pipelines):
-    """200 MNIST test images (seeded): at most 3 refused (the rate tuned is 0.4 %: 0.8 expected, 3 or
-    more happens by chance 5 % of the time, with these 200 it is 2)."""
+    """200 MNIST test images (seeded): at most 5 refused. The head refuses 0.6 % (tune split) and
+    1.0 % (report split) of MNIST test images as they are (fewer photographed or generated
+    digits): about 1.6 expected, these 200 give 4; 6 or more happens by chance about 1 % of the time."""
     from handwriting.mnist import load_mnist
 
     mnist = Path("/work/shared/data/mnist")
@@ -108,12 +118,10 @@ def test_real_mnist_digits_pass_and_their_fit_is_close(pipelines):
     pick = images[np.random.default_rng(5).choice(len(images), 200, replace=False)]
     x = np.stack([preprocess_digits(im)[0].image for im in pick]).astype(np.float32)
     paths = pipelines("iiwa").model.predict_trajectories(x)
-    from handwriting.refuse import ink_fits
-
     fits = ink_fits(x, paths)
     head = load_head()
     prob = head.probability(head_features(x, fits))
-    assert int(np.sum(prob < head.threshold)) <= 3
+    assert int(np.sum(prob < head.threshold)) <= 5
     assert np.median([f.to_ink for f in fits]) < 0.6 and np.median([f.uncovered for f in fits]) < 0.05
 
 
@@ -133,8 +141,27 @@ def test_the_shipped_head_loads_and_refuses_with_a_reason(pipelines):
     head = load_head(HEAD_FILE)
     assert 0.0 < head.threshold < 0.5
     info = json.loads(head.info)
-    assert info["seed"] == 0 and "command" in info
+    assert info["seeds"] == [0, 1, 2, 3] and head.members == 4 and info["target"] == 0.003 and "command" in info
+    assert HEAD_FILE.stat().st_size < 300_000  # a few hundred kB at most
     digits = preprocess_digits(_letter("K"))
     x = np.stack([d.image for d in digits]).astype(np.float32)
     with pytest.raises(NotADigitError, match="holds no digit: the ink looks like .*digit score"):
         check_digits(x, pipelines("iiwa").model.predict_trajectories(x), [d.ink_bbox for d in digits], "'k.png'")
+
+
+def test_a_stacked_head_averages_its_networks_logits(pipelines):
+    """The shipped head's networks one at a time, on a digit and a letter: their mean logit is the
+    stack's; each alone is a different network (the seeds differ); a network alone is a stack of one."""
+    head = load_head(HEAD_FILE)
+    digits = preprocess_digits(REPO / "examples" / "digit3.png") + preprocess_digits(_letter("K"))
+    x = np.stack([d.image for d in digits]).astype(np.float32)
+    feats = head_features(x, ink_fits(x, pipelines("iiwa").model.predict_trajectories(x)))
+    singles = [RefusalHead({k: v[m] for k, v in head.params.items()}, head.threshold) for m in range(head.members)]
+    logits = np.array([h.logit(feats) for h in singles])  # (members, 2)
+    assert all(h.members == 1 for h in singles)
+    np.testing.assert_allclose(head.logit(feats), logits.mean(axis=0), rtol=1e-6, atol=1e-5)
+    assert np.ptp(logits, axis=0).min() > 0.1  # four different networks
+    assert (logits[:, 0] > 0).all() and (logits[:, 1] < 0).all()  # each: the 3 is a digit, the K is not
+    p = head.probability(feats)
+    np.testing.assert_allclose(p, 1 / (1 + np.exp(-logits.mean(axis=0))), rtol=1e-5)
+    assert p[0] >= head.threshold > p[1]
