@@ -2,6 +2,8 @@
 
     python bench/refusal.py [--per-set 2000] [--split report|tune] [--head FILE] [--cache PATH]
     python bench/refusal.py --train handwriting/weights/refusal.npz [--train-per-set 2500] [--target 0.004]
+        [--extra-per-set 2000] [--epochs 100] [--seeds 0,1,2,3 | --members A.npz,B.npz,...]
+        [--tune-sets mnist,examples,photo]
 
 Every picture goes the product's way: :func:`handwriting.segment.preprocess_digits` (which
 refuses blobs, tangles, leaning lines, flat marks), the shipped model's path for each digit
@@ -502,7 +504,8 @@ def _train(args: argparse.Namespace, model, t0: float) -> None:
         members = [train_head(feats, labels, seed=sd, epochs=args.epochs) for sd in seeds]
     head = RefusalHead(stack_heads(members), 0.5)
     tu = _scored("tune", args.per_set, model, args.cache)
-    real = np.concatenate([picture_scores(tu[n][0], tu[n][1], head.probability(tu[n][2])) for n in REAL_SETS])
+    tune_sets = args.tune_sets.split(",")
+    real = np.concatenate([picture_scores(tu[n][0], tu[n][1], head.probability(tu[n][2])) for n in tune_sets])
     thr = tune_threshold(real, args.target)
     info = {
         "trained_on": {n: len(tr[n][0]) for n in tr},
@@ -510,6 +513,7 @@ def _train(args: argparse.Namespace, model, t0: float) -> None:
         "train_digits": int(len(labels)),
         "tuned_on": {n: len(tu[n][0]) for n in tu},
         "target": args.target,
+        "tune_sets": tune_sets,
         "epochs": args.epochs,
         "seed": seeds[0],
         "seeds": seeds,
@@ -538,6 +542,11 @@ def main() -> None:
     )
     ap.add_argument("--train-per-set", type=int, default=2500)
     ap.add_argument("--target", type=float, default=0.004, help="real pictures the tuned threshold may refuse")
+    ap.add_argument(
+        "--tune-sets",
+        default=",".join(REAL_SETS),
+        help="the real sets whose pictures --target counts (e.g. mnist,examples,photo)",
+    )
     ap.add_argument("--epochs", type=int, default=40, help="training epochs of the head")
     ap.add_argument("--seeds", default="0", help="comma-separated seeds: one network each, their logits averaged")
     ap.add_argument(
