@@ -7,3 +7,8 @@ that the learning side and the robot side share has one home and no arrow runs b
 Modules: :mod:`common.files` (the atomic file writer), :mod:`common.polyline` (arc length and
 resampling by arc length), :mod:`common.dtw` (dynamic time warping over anti-diagonals).
 """
+
+import logging
+
+# The package's logger stays silent unless the application configures logging (library convention).
+logging.getLogger(__name__).addHandler(logging.NullHandler())

@@ -8,7 +8,11 @@ replaced by the submodule of that name as soon as it is imported.)
 
 from __future__ import annotations
 
+import logging
 from typing import TYPE_CHECKING, Any
+
+# The package's logger stays silent unless the application configures logging (library convention).
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 if TYPE_CHECKING:  # what editors and type checkers see; at run time __getattr__ imports on first use
     from planners.ik import JointPath, JointPathSolver

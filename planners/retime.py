@@ -32,6 +32,7 @@ TOPP-RA solve of each piece is kept for comparison (``JointTrajectory.jerk_free_
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -63,6 +64,8 @@ from planners.trajectory import JointTrajectory, TimedPiece
 from robots.registry import RobotSpec
 
 __all__ = ["RetimeSettings", "retime", "retime_piece"]
+
+log = logging.getLogger(__name__)  # silent unless the application configures logging (NullHandler on ``planners``)
 
 # toppra's own logger has a NullHandler (toppra/__init__.py), so its warnings stay quiet unless the
 # application configures logging; its level is left alone (no setLevel at import).
@@ -628,6 +631,7 @@ def retime(
         pieces.append(piece)
         t0 += piece.duration
         free_duration += free
+        log.debug("piece %d-%d: %.4f s (jerk-free %.4f s)", a, e, piece.duration, free)
     return JointTrajectory(
         pieces,
         path.joint_names,

@@ -3,3 +3,8 @@ settings (:mod:`robots.registry`), the scene of arm, pen, table and paper (:mod:
 
 Imports nothing from :mod:`planners` or :mod:`handwriting`.
 """
+
+import logging
+
+# The package's logger stays silent unless the application configures logging (library convention).
+logging.getLogger(__name__).addHandler(logging.NullHandler())

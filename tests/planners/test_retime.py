@@ -143,3 +143,27 @@ def test_bad_breaks(make_joint_path):
     spec = get_robot("iiwa")
     with pytest.raises(InvalidPathError):
         retime(make_joint_path(spec, [spec.q_home, spec.q_home + 0.1]), spec, breaks=np.array([0, 5]))
+
+
+def test_package_loggers_stay_silent_and_toppra_keeps_its_level(caplog, planner_for, make_random_plan):
+    """Each package has a logger with a NullHandler (library convention) and importing the
+    retimer leaves toppra's log level alone; the retimer's debug lines reach a configured app."""
+    import logging
+
+    import toppra
+
+    import common
+    import handwriting
+    import planners
+    import robots
+
+    for pkg in (common, handwriting, planners, robots):
+        handlers = logging.getLogger(pkg.__name__).handlers
+        assert any(isinstance(h, logging.NullHandler) for h in handlers), pkg.__name__
+    assert logging.getLogger(toppra.__name__).level == logging.NOTSET
+    with caplog.at_level(logging.DEBUG, logger="planners.retime"):
+        planner = planner_for("panda")
+        jp = planner.solver.solve(make_random_plan(planner, np.random.default_rng(5)))
+        traj = retime(jp, planner.spec)
+    lines = [r.getMessage() for r in caplog.records if r.name == "planners.retime"]
+    assert len(lines) == len(traj.pieces) and all("jerk-free" in m for m in lines)
