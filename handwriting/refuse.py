@@ -20,9 +20,9 @@ For each digit (its 40 x 40 network input ``x`` and predicted path, both in netw
   ink, such as a second shape, left far from the path).
 
 These figures alone overlap too much (a letter's ink is often as close to some digit's path as
-a sloppy MNIST digit's), so the decision is a small learned head (:class:`RefusalHead`: four
+a sloppy MNIST digit's), so the decision is a small learned head (:class:`RefusalHead`: six
 two-convolution networks trained with different seeds, their logits averaged, run in NumPy;
-``handwriting/weights/refusal.npz``, 181 kB) that reads the 40 x 40 network input and the four
+``handwriting/weights/refusal.npz``, 271 kB) that reads the 40 x 40 network input and the four
 figures and gives the probability that the ink is a digit.
 A digit is refused below the head's threshold. The head was trained on the ``train`` split of
 the sets of ``bench/refusal.py`` (real digits: MNIST *training* images outside the evaluation

@@ -106,9 +106,9 @@ def test_the_examples_pass(name, pipelines):
 
 
 def test_real_mnist_digits_pass_and_their_fit_is_close(pipelines):
-    """200 MNIST test images (seeded): at most 5 refused. The head refuses 0.6 % (tune split) and
-    1.0 % (report split) of MNIST test images as they are (fewer photographed or generated
-    digits): about 1.6 expected, these 200 give 4; 6 or more happens by chance about 1 % of the time."""
+    """200 MNIST test images (seeded): at most 5 refused. The head refuses 0.4 % (tune split) and
+    0.8 % (report split) of MNIST test images as they are (fewer photographed or generated
+    digits): about 1.2 expected, these 200 give 4; 6 or more happens by chance under 0.5 % of the time."""
     from handwriting.mnist import load_mnist
 
     mnist = Path("/work/shared/data/mnist")
@@ -141,7 +141,8 @@ def test_the_shipped_head_loads_and_refuses_with_a_reason(pipelines):
     head = load_head(HEAD_FILE)
     assert 0.0 < head.threshold < 0.5
     info = json.loads(head.info)
-    assert info["seeds"] == [0, 1, 2, 3] and head.members == 4 and info["target"] == 0.003 and "command" in info
+    assert info["seeds"] == [0, 1, 2, 3, 4, 5] and head.members == 6 and info["target"] == 0.003
+    assert info["tune_sets"] == ["mnist", "examples", "photo"] and "command" in info
     assert HEAD_FILE.stat().st_size < 300_000  # a few hundred kB at most
     digits = preprocess_digits(_letter("K"))
     x = np.stack([d.image for d in digits]).astype(np.float32)
@@ -160,7 +161,7 @@ def test_a_stacked_head_averages_its_networks_logits(pipelines):
     logits = np.array([h.logit(feats) for h in singles])  # (members, 2)
     assert all(h.members == 1 for h in singles)
     np.testing.assert_allclose(head.logit(feats), logits.mean(axis=0), rtol=1e-6, atol=1e-5)
-    assert np.ptp(logits, axis=0).min() > 0.1  # four different networks
+    assert np.ptp(logits, axis=0).min() > 0.1  # different networks
     assert (logits[:, 0] > 0).all() and (logits[:, 1] < 0).all()  # each: the 3 is a digit, the K is not
     p = head.probability(feats)
     np.testing.assert_allclose(p, 1 / (1 + np.exp(-logits.mean(axis=0))), rtol=1e-5)
