@@ -558,6 +558,18 @@ def _piece_coordinate(points: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np
     return s_all, q[keep], s_all[keep], tip
 
 
+def _checked_breaks(path: JointPath, breaks: np.ndarray | None, tip_speed_limit: float | None) -> np.ndarray:
+    """The sorted break indices (with 0 and K - 1) of ``path``; InvalidPathError for breaks
+    outside [0, K - 1] or a tip speed limit that is not a positive number (m/s)."""
+    K = len(path.q)
+    if tip_speed_limit is not None and not (math.isfinite(tip_speed_limit) and tip_speed_limit > 0):
+        raise InvalidPathError(f"tip speed limit must be a positive number of m/s, got {tip_speed_limit!r}")
+    b = np.asarray(path.breaks if breaks is None else breaks, int)
+    if np.any(b < 0) or np.any(b >= K):
+        raise InvalidPathError(f"breaks must lie in [0, {K - 1}]")
+    return np.unique(np.r_[0, b, K - 1])
+
+
 def retime(
     path: JointPath,
     spec: RobotSpec,
@@ -599,12 +611,7 @@ def retime(
     """
     settings = settings or RetimeSettings()
     K = len(path.q)
-    if tip_speed_limit is not None and not (math.isfinite(tip_speed_limit) and tip_speed_limit > 0):
-        raise InvalidPathError(f"tip speed limit must be a positive number of m/s, got {tip_speed_limit!r}")
-    b = np.asarray(path.breaks if breaks is None else breaks, int)
-    if np.any(b < 0) or np.any(b >= K):
-        raise InvalidPathError(f"breaks must lie in [0, {K - 1}]")
-    b = np.unique(np.r_[0, b, K - 1])
+    b = _checked_breaks(path, breaks, tip_speed_limit)
     pieces: list[TimedPiece] = []
     waypoint_t = np.zeros(K)
     j_max = spec.j_max if settings.jerk_limit else None
@@ -631,7 +638,7 @@ def retime(
         pieces.append(piece)
         t0 += piece.duration
         free_duration += free
-        log.debug("piece %d-%d: %.4f s (jerk-free %.4f s)", a, e, piece.duration, free)
+    log.debug("pieces %s: %.4f s (jerk-free %.4f s)", b.tolist(), t0, free_duration)
     return JointTrajectory(
         pieces,
         path.joint_names,

@@ -140,34 +140,74 @@ def add_controller(
     n = ctrl_plant.num_velocities()
     state_src = builder.AddSystem(TrajectorySource(_dummy(2 * n)))
     if controller == "ideal":
-        idc = builder.AddSystem(
-            InverseDynamicsController(ctrl_plant, np.full(n, kp), np.zeros(n), np.full(n, kd), True)
-        )
-        accel_src = builder.AddSystem(TrajectorySource(_dummy(n)))
-        builder.Connect(state_port, idc.get_input_port_estimated_state())
-        builder.Connect(state_src.get_output_port(), idc.get_input_port_desired_state())
-        builder.Connect(accel_src.get_output_port(), idc.get_input_port_desired_acceleration())
-        return ControlPath("ideal", time_step, state_src, accel_src, None, idc.get_output_port_control())
+        return _add_ideal(builder, ctrl_plant, state_port, state_src, time_step, kp, kd)
     if interface.kind == "impedance":
-        pd = builder.AddSystem(
-            PidController(np.asarray(interface.stiffness, float), np.zeros(n), np.asarray(interface.damping, float))
-        )
-        model = builder.AddSystem(InverseDynamics(ctrl_plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics))
-        accel_src = builder.AddSystem(TrajectorySource(_dummy(n)))
-        total = builder.AddSystem(Adder(3 if interface.contact_feedforward else 2, n))
-        builder.Connect(state_port, pd.get_input_port_estimated_state())
-        builder.Connect(state_src.get_output_port(), pd.get_input_port_desired_state())
-        builder.Connect(state_port, model.get_input_port_estimated_state())
-        builder.Connect(accel_src.get_output_port(), model.get_input_port_desired_acceleration())
-        builder.Connect(pd.get_output_port_control(), total.get_input_port(0))
-        builder.Connect(model.get_output_port_generalized_force(), total.get_input_port(1))
-        contact_src = None
-        if interface.contact_feedforward:  # the user torque libfranka adds to the impedance law
-            contact_src = builder.AddSystem(TrajectorySource(_dummy(n)))
-            builder.Connect(contact_src.get_output_port(), total.get_input_port(2))
-        return ControlPath(
-            "impedance", time_step, state_src, accel_src, None, total.get_output_port(), contact_source=contact_src
-        )
+        return _add_impedance(builder, interface, ctrl_plant, state_port, state_src, time_step)
+    return _add_position(builder, interface, ctrl_plant, state_port, state_src)
+
+
+def _add_ideal(
+    builder: DiagramBuilder,
+    ctrl_plant: MultibodyPlant,
+    state_port: OutputPort,
+    state_src: TrajectorySource,
+    time_step: float,
+    kp: float,
+    kd: float,
+) -> ControlPath:
+    """Inverse dynamics on the exact model with acceleration gains ``kp``, ``kd`` (1/s^2, 1/s)."""
+    n = ctrl_plant.num_velocities()
+    idc = builder.AddSystem(InverseDynamicsController(ctrl_plant, np.full(n, kp), np.zeros(n), np.full(n, kd), True))
+    accel_src = builder.AddSystem(TrajectorySource(_dummy(n)))
+    builder.Connect(state_port, idc.get_input_port_estimated_state())
+    builder.Connect(state_src.get_output_port(), idc.get_input_port_desired_state())
+    builder.Connect(accel_src.get_output_port(), idc.get_input_port_desired_acceleration())
+    return ControlPath("ideal", time_step, state_src, accel_src, None, idc.get_output_port_control())
+
+
+def _add_impedance(
+    builder: DiagramBuilder,
+    interface: InterfaceSpec,
+    ctrl_plant: MultibodyPlant,
+    state_port: OutputPort,
+    state_src: TrajectorySource,
+    time_step: float,
+) -> ControlPath:
+    """libfranka-style joint impedance (stiffness, damping) plus the nominal model's inverse
+    dynamics and, where the interface has it, the user torque for the writing force."""
+    n = ctrl_plant.num_velocities()
+    pd = builder.AddSystem(
+        PidController(np.asarray(interface.stiffness, float), np.zeros(n), np.asarray(interface.damping, float))
+    )
+    model = builder.AddSystem(InverseDynamics(ctrl_plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics))
+    accel_src = builder.AddSystem(TrajectorySource(_dummy(n)))
+    total = builder.AddSystem(Adder(3 if interface.contact_feedforward else 2, n))
+    builder.Connect(state_port, pd.get_input_port_estimated_state())
+    builder.Connect(state_src.get_output_port(), pd.get_input_port_desired_state())
+    builder.Connect(state_port, model.get_input_port_estimated_state())
+    builder.Connect(accel_src.get_output_port(), model.get_input_port_desired_acceleration())
+    builder.Connect(pd.get_output_port_control(), total.get_input_port(0))
+    builder.Connect(model.get_output_port_generalized_force(), total.get_input_port(1))
+    contact_src = None
+    if interface.contact_feedforward:  # the user torque libfranka adds to the impedance law
+        contact_src = builder.AddSystem(TrajectorySource(_dummy(n)))
+        builder.Connect(contact_src.get_output_port(), total.get_input_port(2))
+    return ControlPath(
+        "impedance", time_step, state_src, accel_src, None, total.get_output_port(), contact_source=contact_src
+    )
+
+
+def _add_position(
+    builder: DiagramBuilder,
+    interface: InterfaceSpec,
+    ctrl_plant: MultibodyPlant,
+    state_port: OutputPort,
+    state_src: TrajectorySource,
+) -> ControlPath:
+    """Position commands at the interface's rate into a joint controller on the nominal model
+    (InverseDynamicsController with the interface's gains), plus a torque feed-forward where
+    the interface has a torque channel."""
+    n = ctrl_plant.num_velocities()
     if interface.kp is None or interface.kd is None:  # (InterfaceSpec checks it; for the type checker)
         raise ValueError("a position interface needs kp and kd")
     idc = builder.AddSystem(

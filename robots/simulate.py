@@ -310,18 +310,7 @@ class Simulator:
         t_prep = time.perf_counter()
         plan = self._sample(trajectory)
         times = plan.times
-        q_cmd = self.commands(plan.q, plan.pen, times)
-        tau_contact = None
-        if self.settings.controller != "ideal" and self.interface.contact_feedforward:
-            tau_contact = self._press.contact_torques(q_cmd, plan.pen)
-        dt = self.settings.time_step_s
-        v_ref = load_commands(
-            self._path, self._ctrl_scene, self._cctx, times, q_cmd, plan.qd[0], plan.qdd[-1], dt, tau_contact
-        )
-        lift = self._press.lift_forces(plan.pen, times)
-        if self._lift_source is not None and lift is not None:
-            self._lift_source.UpdateTrajectory(held(times, lift[:, None], self.settings.time_step_s))
-        self._reset(q_cmd, v_ref)
+        q_cmd = self._load(plan)
         prep = time.perf_counter() - t_prep
         wall, cpu, force = self._advance(times[-1])
         t_post = time.perf_counter()
@@ -360,6 +349,25 @@ class Simulator:
             tau_cmd=tau_cmd,
             effort_limit=self._effort.copy(),
         )
+
+    def _load(self, plan: _Samples) -> np.ndarray:
+        """The commands (S, n) for ``plan``: loaded into the controller's sources (with the
+        writing-force torques and the pen lift where they exist), the plant reset to the first
+        command at rest."""
+        times = plan.times
+        q_cmd = self.commands(plan.q, plan.pen, times)
+        tau_contact = None
+        if self.settings.controller != "ideal" and self.interface.contact_feedforward:
+            tau_contact = self._press.contact_torques(q_cmd, plan.pen)
+        dt = self.settings.time_step_s
+        v_ref = load_commands(
+            self._path, self._ctrl_scene, self._cctx, times, q_cmd, plan.qd[0], plan.qdd[-1], dt, tau_contact
+        )
+        lift = self._press.lift_forces(plan.pen, times)
+        if self._lift_source is not None and lift is not None:
+            self._lift_source.UpdateTrajectory(held(times, lift[:, None], dt))
+        self._reset(q_cmd, v_ref)
+        return q_cmd
 
     def _sample(self, trajectory: TrajectoryLike) -> _Samples:
         """The trajectory on the run's grid (its duration plus ``settle_s``), checked."""

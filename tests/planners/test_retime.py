@@ -166,4 +166,4 @@ def test_package_loggers_stay_silent_and_toppra_keeps_its_level(caplog, planner_
         jp = planner.solver.solve(make_random_plan(planner, np.random.default_rng(5)))
         traj = retime(jp, planner.spec)
     lines = [r.getMessage() for r in caplog.records if r.name == "planners.retime"]
-    assert len(lines) == len(traj.pieces) and all("jerk-free" in m for m in lines)
+    assert len(lines) == 1 and f"{traj.duration:.4f} s" in lines[0] and "jerk-free" in lines[0]
