@@ -68,6 +68,16 @@ def test_filter_is_the_exact_moving_average_and_c2():
     jumps = np.abs(np.diff(np.r_[0.0, sdd, 0.0]))
     assert np.max(np.abs(law.sddd)) <= 2.0 * np.max(np.abs(np.r_[sdd])) / w + 1e-9
     assert np.max(np.abs(law.sddd)) >= np.max(jumps) / w * 0.5
+
+    # Exactly: on every interval the path jerk is (sdd(u) - sdd(u - w)) / w, sdd 0 outside [0, T).
+    def acc_at(x):
+        inside = (x >= 0.0) & (x < t[-1])
+        return np.where(inside, sdd[np.clip(np.searchsorted(t, x, side="right") - 1, 0, len(sdd) - 1)], 0.0)
+
+    mid = 0.5 * (law.t[:-1] + law.t[1:])
+    np.testing.assert_allclose(
+        law.sddd, (acc_at(mid) - acc_at(mid - w)) / w, rtol=1e-9, atol=1e-9 * np.abs(sdd).max() / w
+    )
     # Time stretch: speeds / k, accelerations / k^2, jerks / k^3.
     k = 1.3
     st = time_scaled(law, k)
