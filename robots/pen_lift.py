@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robots.control_commands import press_profile
 from robots.measure import runs
 from robots.scene import ContactSettings, PenHolder
 
@@ -123,9 +124,7 @@ def lift_timing(
     return LiftTiming(touch_s=t_touch, release_s=t_release, settle_s=t_release + t_settle)
 
 
-def lift_force(
-    times: np.ndarray, pen: np.ndarray, holder: PenHolder, release_at: list[float], pull_at: list[float]
-) -> np.ndarray:
+def lift_force(times: np.ndarray, holder: PenHolder, release_at: list[float], pull_at: list[float]) -> np.ndarray:
     """The solenoid's force (S,) N at ``times``: ``lift_force_n`` while the pen is up, switched off
     linearly over ``lift_switch_s`` from each ``release_at`` and on again from each ``pull_at``."""
     F, sw = holder.lift_force_n, max(holder.lift_switch_s, 1e-12)
@@ -143,8 +142,6 @@ def press_offset(
     """The arm's commanded press (S,) m into the paper: for each pen-down run a quintic ramp to
     ``depth`` that is done ``lead_s`` before its first sample and starts back ``lag_s`` after its
     last one (the nib retracted meanwhile); overlapping runs take the larger press."""
-    from robots.control_commands import press_profile
-
     out = np.zeros(len(times))
     for a, b in runs(pen):
         r = press_profile(times, times[a] - lead_s - ramp_s, times[b - 1] + lag_s + ramp_s, ramp_s)[0]

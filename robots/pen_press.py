@@ -91,7 +91,7 @@ class PenPress:
             return None
         assert self.settings.holder is not None
         release, pull = self._lift_events(pen, times)
-        return lift_force(times, pen, self.settings.holder, release, pull)
+        return lift_force(times, self.settings.holder, release, pull)
 
     def contact_torques(self, q: np.ndarray, pen: np.ndarray) -> np.ndarray:
         """The writing force's feed-forward torque (S, n) N m: ``-J_tip(q)^T n F`` at the pen-down

@@ -39,8 +39,7 @@ def test_lift_that_does_not_clear_the_paper_is_refused():
 def test_solenoid_force_is_off_exactly_while_the_nib_is_let_go():
     h = PenHolder()
     t = np.arange(0.0, 0.2, 1e-4)
-    pen = (t >= 0.05) & (t < 0.1)
-    f = lift_force(t, pen, h, [0.04], [0.09])
+    f = lift_force(t, h, [0.04], [0.09])
     assert np.all(f[t <= 0.04] == h.lift_force_n) and np.all(f[t >= 0.09 + h.lift_switch_s] == h.lift_force_n)
     assert np.all(f[(t >= 0.04 + h.lift_switch_s) & (t <= 0.09)] == 0.0)
     mid = np.argmin(np.abs(t - (0.04 + 0.5 * h.lift_switch_s)))
