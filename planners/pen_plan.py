@@ -300,13 +300,13 @@ def _smoothing_spline(uv: np.ndarray, chord: np.ndarray, tol: float) -> Callable
         return tck, max(float(d[: len(u)].max()), float(d[len(u) :].max()) / _BETWEEN)
 
     s = len(uv) * tol * tol / 20.0
-    best: tuple[Any, float, float] | None = None  # (tck, distance, s) of the smoothest fit within tol
+    best: tuple[Any, float] | None = None  # (tck, s) of the smoothest fit within tol
     for _ in range(_SEARCH):
         got = fit(s)
         if got is None:
             break
-        if got[1] <= tol and (best is None or s > best[2]):
-            best = (got[0], got[1], s)
+        if got[1] <= tol and (best is None or s > best[1]):
+            best = (got[0], s)
             if got[1] >= 0.7 * tol:
                 break
         s *= min(max((0.85 * tol / max(got[1], 1e-15)) ** 2, 1.0 / 16.0), 4.0)
@@ -314,7 +314,7 @@ def _smoothing_spline(uv: np.ndarray, chord: np.ndarray, tol: float) -> Callable
         got = fit(0.0)
         if got is None or got[1] > tol:
             return None
-        best = (got[0], got[1], 0.0)
+        best = (got[0], 0.0)
     tck = best[0]
     return lambda c: np.column_stack(splev(np.asarray(c, float) / chord[-1], tck))
 
