@@ -103,8 +103,7 @@ def trace_digits(
     """
     from handwriting.affine import map_points
     from handwriting.dmp import rollout
-    from handwriting.ink import medial_axis_points
-    from handwriting.refine import refine_dmp
+    from handwriting.refine import refine_batch
 
     if len(digits) == 0:
         raise ValueError("trace_digits needs at least one digit")
@@ -113,7 +112,7 @@ def trace_digits(
     cfg = model.dmp_config
     predicted_net = np.asarray(rollout(predicted, cfg), dtype=np.float64).reshape(len(digits), -1, 2)
     if refine:
-        params = np.stack([refine_dmp(p, medial_axis_points(x), cfg, settings) for p, x in zip(predicted, inputs)])
+        params = refine_batch(predicted, inputs, cfg, settings)
         paths_net = np.asarray(rollout(params, cfg), dtype=np.float64).reshape(len(digits), -1, 2)
     else:
         params, paths_net = predicted.copy(), predicted_net.copy()
