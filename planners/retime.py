@@ -336,22 +336,13 @@ def _jerk_check(
         rv = np.maximum(rv, tip / tip_speed_limit)
     centre = 3.0 * d2 * (sd * sdd)[:, None]
     sd3 = (sd**3)[:, None]
-    rj_all = shape = law_part = None
-    for d3 in d3_sides:
-        for jj in (sddd, sddd_left):
-            sh, lp = d3 * sd3 + centre, d1 * jj[:, None]
-            r = np.abs(sh + lp) / j_max
-            if rj_all is None:
-                rj_all, shape, law_part = r, sh, lp
-            else:
-                take = r > rj_all
-                rj_all, shape, law_part = (
-                    np.where(take, r, rj_all),
-                    np.where(take, sh, shape),
-                    np.where(take, lp, law_part),
-                )
-    assert rj_all is not None and shape is not None and law_part is not None  # at least one side was checked
+    # The four one-sided jerks (q''' side x sddd side), each as its path-shape part
+    # q''' sd^3 + 3 q'' sd sdd and its time-law part q' sddd.
+    parts = [(d3 * sd3 + centre, d1 * jj[:, None]) for d3 in d3_sides for jj in (sddd, sddd_left)]
+    r4 = np.stack([np.abs(sh + lp) for sh, lp in parts]) / j_max  # (4, len(tl), n)
+    rj_all = r4.max(axis=0)
     k = np.unravel_index(int(np.argmax(rj_all)), rj_all.shape)
+    shape, law_part = parts[int(np.argmax(r4[(slice(None), *k)]))]  # the first side with the largest jerk
     rj = rj_all.max(axis=1)
     stretch = np.maximum(np.maximum(rv / target, np.sqrt(ra / target)), np.cbrt(rj / target))
     return _Check(
