@@ -51,7 +51,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-__all__ = ["JerkSettings", "CubicLaw", "filter_law", "filter_width", "jerk_speed_cap", "time_scaled", "straight_law"]
+__all__ = [
+    "JerkSettings",
+    "CubicLaw",
+    "filter_law",
+    "filter_width",
+    "jerk_speed_cap",
+    "time_scaled",
+    "straight_law",
+    "spline_d3_sides",
+]
 
 
 @dataclass(frozen=True)
@@ -194,12 +203,17 @@ def time_scaled(law: CubicLaw, k: float) -> CubicLaw:
     return CubicLaw(t=law.t * k, s=law.s, sd=law.sd / k, sdd=law.sdd / k**2, sddd=law.sddd / k**3)
 
 
+def spline_d3_sides(path: CubicSpline, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """q''' (len(s), n) just before and just after ``s`` (it jumps at the spline's breakpoints;
+    1e-9 of the path's length either side, within the path)."""
+    eps = 1e-9 * max(float(path.x[-1] - path.x[0]), 1e-12)
+    return path(np.maximum(s - eps, path.x[0]), 3), path(np.minimum(s + eps, path.x[-1]), 3)
+
+
 def _spline_d3(path: CubicSpline, s: np.ndarray) -> np.ndarray:
     """|q'''| (len(s), n) at ``s``, the larger of both sides at the spline's breakpoints."""
-    eps = 1e-9 * max(float(path.x[-1] - path.x[0]), 1e-12)
-    lo = np.abs(path(np.maximum(s - eps, path.x[0]), 3))
-    hi = np.abs(path(np.minimum(s + eps, path.x[-1]), 3))
-    return np.maximum(lo, hi)
+    lo, hi = spline_d3_sides(path, s)
+    return np.maximum(np.abs(lo), np.abs(hi))
 
 
 def jerk_speed_cap(path: CubicSpline, grid: np.ndarray, j_max: np.ndarray, factor: float) -> np.ndarray:

@@ -47,6 +47,7 @@ from planners.jerk import (
     filter_law,
     filter_width,
     jerk_speed_cap,
+    spline_d3_sides,
     straight_law,
     time_scaled,
 )
@@ -327,8 +328,7 @@ def _jerk_check(
     sddd_left = piece.sddd[i_left] if piece.sddd is not None else np.zeros(len(tl))
     path = piece.path
     d1, d2 = path(s, 1), path(s, 2)
-    eps = 1e-9 * max(float(path.x[-1] - path.x[0]), 1e-12)
-    d3_sides = (path(np.maximum(s - eps, path.x[0]), 3), path(np.minimum(s + eps, path.x[-1]), 3))
+    d3_sides = spline_d3_sides(path, s)
     rv = np.max(np.abs(d1 * sd[:, None]) / v_max, axis=1)
     ra = np.max(np.abs(d2 * (sd * sd)[:, None] + d1 * sdd[:, None]) / a_max, axis=1)
     if tip_speed_limit is not None:
