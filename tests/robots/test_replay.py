@@ -282,7 +282,15 @@ def test_static_html_is_drakes_static_html():
     spec, _, res = _run()
     rec = Recorder(spec)
     rec.record(res, os.devnull)
-    fast = static_html(rec.meshcat)
+
+    class ZipOnly:  # the fast path only: a fallback to StaticHtml would make the check below vacuous
+        def StaticZip(self):
+            return rec.meshcat.StaticZip()
+
+        def StaticHtml(self):
+            raise AssertionError("static_html fell back to Meshcat.StaticHtml")
+
+    fast = static_html(ZipOnly())
     assert fast == rec.meshcat.StaticHtml()
     assert '<script type="text/javascript" src=' not in fast and "casAssets" in fast
 
