@@ -228,11 +228,10 @@ def test_contact_only_on_pen_down(robot_run):
 # Measured, ideal controller on the plant with rotor inertia, friction and pen, the nib on the
 # holder's pen lift pressed 3 mm (2-stroke "4", 25 mm, no tip speed limit; iiwa / panda / ur5e):
 # tip error while drawing 0.0072 / 0.0079 / 0.0088 mm rms and 0.0084 / 0.0096 / 0.0130 mm max,
-# ink DTW 0.0076 / 0.0088 / 0.0131 mm, joint error 3.6e-6 / 3.1e-6 / 1.5e-5 rad rms and 8.2e-6 /
-# 1.5e-5 / 3.7e-5 rad max; contact on 100 % of the pen-down samples of both strokes and 0 % of
-# the pen-up ones. Bounds: about twice those; the ink DTW's twice 0.022 / 0.023 / 0.029 mm, the
-# figures with the planners' smoothing-spline placement in the tree at the time (the ink follows
-# the arm, the DTW is against the planned strokes).
+# ink DTW 0.0221 / 0.0229 / 0.0288 mm (against the planned strokes; 0.0076 / 0.0088 / 0.0131 mm
+# with an earlier placement of the planners' smoothing spline), joint error 3.6e-6 / 3.1e-6 /
+# 1.5e-5 rad rms and 8.2e-6 / 1.5e-5 / 3.7e-5 rad max; contact on 100 % of the pen-down samples
+# of both strokes and 0 % of the pen-up ones. Bounds: about twice those.
 LIMITS = {
     "iiwa": dict(tip_rms=0.015, tip_max=0.017, dtw=0.045, joint_rms=8e-6, joint_max=2e-5),
     "panda": dict(tip_rms=0.016, tip_max=0.02, dtw=0.046, joint_rms=7e-6, joint_max=3e-5),
