@@ -69,9 +69,9 @@ OUTPUT_FILES = (
     "joints_bag",
     "path.svg",
 )
-# every name a run may put in its output folder (files and folders): an earlier run's members
-# that this run does not write are removed when its set is published (handwriting.publish)
-KNOWN_MEMBERS = tuple(dict.fromkeys(OUTPUT_FILES + ("joints_bag", "path.svg")))
+# OUTPUT_FILES is every name a run may put in its output folder (files and folders): an earlier
+# run's members that this run does not write are removed when its set is published
+# (handwriting.publish)
 
 
 @dataclass
@@ -254,8 +254,6 @@ def _set_up(job: Job, pipeline: Pipeline | None, clock: StageClock) -> Pipeline:
     if pipeline is None:
         text = f"loading the model and building the {cfg.robot} planner" + (" and simulator" if cfg.simulate else "")
         pipeline = clock.run("setup", text, Pipeline, cfg.robot, cfg.model, simulate=cfg.simulate, warm=False)
-    else:
-        clock.times["setup"] = 0.0
     if cfg.simulate and cfg.controller not in pipeline.simulators:
         text = f"building the simulator ({cfg.controller} controller)"
         clock.run("setup", text, pipeline.build_simulator, cfg.controller)
@@ -286,7 +284,7 @@ def run(cfg: RunConfig, *, pipeline: Pipeline | None = None) -> RunResult:
     planned = stages.plan(job, ready.planner, predicted, clock)
     simulated = stages.simulate(job, ready, planned, clock)
     measured = stages.measure(job, read, simulated, clock)
-    with writer.output_set(job, KNOWN_MEMBERS, clock) as outset:
+    with writer.output_set(job, OUTPUT_FILES, clock) as outset:
         writer.write_files(outset.tmp, job, ready, read, predicted, planned, simulated, clock)
         style = ready.model.default_style
         report = reports.build_report(job, style, read, predicted, planned, simulated, measured, clock.timing())

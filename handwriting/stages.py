@@ -404,7 +404,6 @@ def plan(job: Job, planner: Planner, predicted: Predicted, clock: StageClock) ->
 def simulate(job: Job, ready: Ready, planned: Planned, clock: StageClock) -> Simulated | None:
     """The contact simulation of the arm writing the plan with the run's controller (None with
     ``--no-sim``; ``simulate`` is then 0)."""
-    clock.add("simulate", 0.0)
     if not job.cfg.simulate:
         return None
     simulator = ready.simulators[job.cfg.controller]

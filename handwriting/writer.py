@@ -127,7 +127,6 @@ def write_files(
     _write_plan_files(tmp, job, ready, planned)
     _write_dmp_json(tmp, ready, read, predicted)
     clock.add("write", time.perf_counter() - t0)
-    clock.add("record", 0.0)
     t0 = time.perf_counter()
     clock.start("drawing.png" + (" and the meshcat replay" if simulated is not None and job.cfg.record else ""))
     _draw(tmp, job, ready, predicted, planned, simulated)
