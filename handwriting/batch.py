@@ -95,15 +95,14 @@ def settings_hash(settings: BatchSettings) -> str:
 
 
 def file_sha256(path: Path) -> str | None:
-    """The sha256 of a file's bytes (None when it cannot be read)."""
-    h = hashlib.sha256()
+    """The sha256 of a file's bytes (:func:`handwriting.inference.file_sha256`; None when it
+    cannot be read)."""
+    from handwriting.inference import file_sha256 as sha256_of
+
     try:
-        with open(path, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
+        return sha256_of(path)
     except OSError:
         return None
-    return h.hexdigest()
 
 
 # ------------------------------------------------------------------------------------ inputs
@@ -362,22 +361,16 @@ def entry(item: Item, out: Path, shash: str, sha: str | None, result: dict) -> d
     }
 
 
-def _previous(out: Path) -> dict[str, dict]:
-    """The entries of an earlier batch.json in ``out``, by image path (empty when none is readable)."""
+def _previous(out: Path) -> tuple[str | None, dict[str, dict]]:
+    """The settings hash and the entries (by image path) of an earlier batch.json in ``out``
+    (None and empty when none is readable)."""
     try:
         doc = json.loads((out / BATCH_FILE).read_text())
     except (OSError, ValueError):
-        return {}
+        return None, {}
     items = doc.get("items", []) if isinstance(doc, dict) else doc
-    return {e["image"]: e for e in items if isinstance(e, dict) and "image" in e}
-
-
-def _previous_hash(out: Path) -> str | None:
-    try:
-        doc = json.loads((out / BATCH_FILE).read_text())
-    except (OSError, ValueError):
-        return None
-    return doc.get("settings_hash") if isinstance(doc, dict) else None
+    shash = doc.get("settings_hash") if isinstance(doc, dict) else None
+    return shash, {e["image"]: e for e in items if isinstance(e, dict) and "image" in e}
 
 
 def _skippable(prev: dict | None, item: Item, out: Path, shash: str, sha: str | None) -> bool:
@@ -436,8 +429,9 @@ def run_batch(
     items = name_items(collect_images(inputs))
     check_out_dir(out)
     out = out.resolve()
-    shash, prev = settings_hash(settings), _previous(out)
-    if _previous_hash(out) != shash:  # a batch.json with this hash was written after the same check
+    shash = settings_hash(settings)
+    prev_hash, prev = _previous(out)
+    if prev_hash != shash:  # a batch.json with this hash was written after the same check
         check_settings(settings)
     if address is not None:
         _check_reachable(address)
