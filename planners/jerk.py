@@ -51,6 +51,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from planners.path_speeds import trapezoid
+
 __all__ = [
     "JerkSettings",
     "CubicLaw",
@@ -266,7 +268,5 @@ def straight_law(length: float, v: float, a: float, gain: float) -> tuple[np.nda
     w = np.where(cruise >= w, w, 2.0 * w)
     total = 2.0 * t_acc + cruise + w
     k = int(np.argmin(total))
-    if reach[k]:
-        s1 = 0.5 * v * t_acc[k]
-        return np.array([0.0, s1, length - s1, length]), np.array([0.0, v, v, 0.0]), float(w[k])
-    return np.array([0.0, 0.5 * length, length]), np.array([0.0, vv[k], 0.0]), float(w[k])
+    grid, sd = trapezoid(length, v, float(al[k]))
+    return grid, sd, float(w[k])
