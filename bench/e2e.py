@@ -45,8 +45,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.timing import times_ms  # noqa: E402
+from handwriting.stages import TIMED_STAGES  # noqa: E402
 
-STAGES = ("imports", "setup", "preprocess", "predict", "ik", "retime", "simulate", "record", "measure", "write")
+STAGES = (*TIMED_STAGES, "write")  # report.json's timing_s keys but "total"
 RUN_IMPORTS = (
     "numpy",
     "handwriting.cli",
