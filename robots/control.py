@@ -32,7 +32,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from robots.control_params import DriveSpec, InterfaceSpec
 
-__all__ = ["CoulombFriction", "ControlPath", "add_controller", "staircase", "CONTROLLERS"]
+__all__ = ["CoulombFriction", "ControlPath", "add_controller", "command_ticks", "staircase", "CONTROLLERS"]
 
 CONTROLLERS = ("real", "ideal")
 
@@ -267,6 +267,16 @@ def add_drive(
     return torque_port
 
 
+def command_ticks(n_samples: int, period_s: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ticks of positions streamed every ``period_s`` (s) on ``n_samples`` physics steps of
+    ``dt`` (s): their sample indices (J,), every ``m = round(period_s / dt)`` samples from 0,
+    and the samples (J,) each one sends, half a period ahead (``+ m // 2``, at most the last);
+    see :func:`staircase`."""
+    m = max(1, int(round(period_s / dt)))
+    idx = np.arange(0, n_samples, m)
+    return idx, np.minimum(idx + m // 2, n_samples - 1)
+
+
 def staircase(
     times: np.ndarray, q: np.ndarray, period_s: float, dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -300,8 +310,7 @@ def staircase(
     centred one, so the hold adds no mean delay.
     """
     m = max(1, int(round(period_s / dt)))
-    idx = np.arange(0, len(times), m)
-    sent = np.minimum(idx + m // 2, len(times) - 1)
+    idx, sent = command_ticks(len(times), period_s, dt)
     q_held = np.asarray(q, float)[sent]
     v_held = np.zeros_like(q_held)
     if len(idx) >= 2:

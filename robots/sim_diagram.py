@@ -18,7 +18,7 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from robots.control import ControlPath, add_controller, add_drive, held, staircase
+from robots.control import ControlPath, add_controller, add_drive, command_ticks, held, staircase
 from robots.control_commands import discrete_references
 from robots.control_params import DriveSpec, InterfaceSpec
 from robots.registry import RobotSpec
@@ -208,7 +208,7 @@ def load_commands(
     if path.feedforward_source is not None:
         plant = ctrl_scene.plant
         ff = np.empty_like(q_held)
-        sent = np.minimum(idx + (len(idx) >= 1) * int(round(path.period_s / dt)) // 2, S - 1)
+        _, sent = command_ticks(S, path.period_s, dt)  # the samples the ticks send (staircase's)
         for j, k in enumerate(sent):
             plant.SetPositions(ctx, q_cmd[k])
             ff[j] = plant.CalcMassMatrix(ctx) @ a_ref[k]
