@@ -111,8 +111,7 @@ def test_svg_reads_in_vpype_and_svgelements(plan, tmp_path):
     assert np.all((ink > 0) & (ink < np.array(size)))
     # vpype (the plotter tool): `vpype read path.svg stat` lists the strokes.
     vpype = shutil.which("vpype", path=str(Path(sys.executable).parent))
-    if vpype is None:
-        pytest.skip("vpype is not installed (test extra)")
+    assert vpype is not None, "vpype is not installed (the test extra pins it)"
     out = subprocess.run(
         [vpype, "read", str(tmp_path / "path.svg"), "stat"], capture_output=True, text=True, timeout=120
     )
