@@ -36,7 +36,15 @@ import numpy as np
 
 from handwriting.dmp import DMPConfig, response_matrices
 
-__all__ = ["RefineSettings", "DEFAULT_REFINE", "refine_dmp", "refine_batch", "chamfer", "RefineError"]
+__all__ = [
+    "RefineSettings",
+    "DEFAULT_REFINE",
+    "refine_dmp",
+    "refine_batch",
+    "chamfer",
+    "squared_distances",
+    "RefineError",
+]
 
 
 class RefineError(ValueError):
@@ -162,8 +170,9 @@ def _params(theta: np.ndarray, tau: float, n: int) -> np.ndarray:
     return np.concatenate([theta[2:].T.reshape(-1), [tau], theta[1], theta[0]])
 
 
-def _sqdist(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """(T, K) squared distances between points p (T, 2) and q (K, 2)."""
+def squared_distances(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(T, K) squared distances between points p (T, 2) and q (K, 2), px^2 (computed about q's
+    mean, never below 0)."""
     c = q.mean(axis=0)
     pp, qq = p - c, q - c
     d2 = (pp * pp).sum(1)[:, None] + (qq * qq).sum(1)[None, :] - 2.0 * (pp @ qq.T)
@@ -173,7 +182,7 @@ def _sqdist(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 def chamfer(path: np.ndarray, points: np.ndarray) -> tuple[float, float]:
     """Mean distance from the path's points to the nearest ink point, and from the ink points to
     the nearest path point (px). ``path`` (T, 2), ``points`` (K, 2), K >= 1."""
-    d2 = _sqdist(np.asarray(path, float), np.asarray(points, float))
+    d2 = squared_distances(np.asarray(path, float), np.asarray(points, float))
     return float(np.sqrt(d2.min(axis=1)).mean()), float(np.sqrt(d2.min(axis=0)).mean())
 
 
@@ -219,7 +228,7 @@ def _toward(p: np.ndarray, q: np.ndarray, d2: np.ndarray, slack: float) -> np.nd
 
 def _ink_terms(m: np.ndarray, path: np.ndarray, ink: np.ndarray, s: RefineSettings) -> tuple[np.ndarray, np.ndarray]:
     """Normal matrix and right-hand sides of the two ink terms for the current path."""
-    d2 = _sqdist(path, ink)
+    d2 = squared_distances(path, ink)
     c2 = s.robust_px**2
     # path -> ink: each path point to its nearest ink point, weighted by its share of the length
     j = d2.argmin(axis=1)
@@ -242,7 +251,7 @@ def _ink_joins(a: np.ndarray, b: np.ndarray, ink: np.ndarray, tol: float = 1.0) 
     """Whether every point of the segment a-b lies within ``tol`` px of an ink point."""
     k = max(2, int(np.ceil(np.linalg.norm(b - a) / 0.5)) + 1)
     seg = a[None] + np.linspace(0.0, 1.0, k)[:, None] * (b - a)[None]
-    return bool(np.all(_sqdist(seg, ink).min(axis=1) <= tol * tol))
+    return bool(np.all(squared_distances(seg, ink).min(axis=1) <= tol * tol))
 
 
 def _closure_terms(

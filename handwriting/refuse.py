@@ -102,26 +102,19 @@ class InkFit:
         return {"to_ink_px": self.to_ink, "to_path_px": self.to_path, "uncovered": self.uncovered, "gap_px": self.gap}
 
 
-def _nearest(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(len(a),) distance from each point of ``a`` (N, 2) to the nearest point of ``b`` (M, 2)."""
-    d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T
-    return np.sqrt(np.maximum(d2.min(axis=1), 0.0))
-
-
 def ink_fit(x: np.ndarray, path: np.ndarray, cover_px: float = DEFAULT_REFUSE.cover_px) -> InkFit:
     """The fit of one predicted ``path`` (T, 2) to the ink of the network input ``x`` (40, 40),
     both in network pixels. Ink without a medial axis (none) fits nothing: every figure inf."""
     from common.polyline import resample_arclength
-    from handwriting.images import medial_axis_points
+    from handwriting.ink import medial_axis_points
+    from handwriting.refine import squared_distances
 
     ink = medial_axis_points(np.asarray(x, np.float32)).astype(np.float64)
     if len(ink) < 2:
         return InkFit(np.inf, np.inf, 1.0, np.inf)
-    p = resample_arclength(np.asarray(path, np.float64), 301)
-    c = ink.mean(axis=0)
-    p, ink = p - c, ink - c
-    to_ink = _nearest(p, ink)
-    to_path = _nearest(ink, p)
+    d2 = squared_distances(resample_arclength(np.asarray(path, np.float64), 301), ink)  # (301, K)
+    to_ink = np.sqrt(d2.min(axis=1))
+    to_path = np.sqrt(d2.min(axis=0))
     return InkFit(
         float(to_ink.mean()),
         float(to_path.mean()),
