@@ -197,6 +197,13 @@ def headline(report: dict) -> dict[str, float | None]:
     return {"duration_s": tr.get("duration_s"), **ratios, "tip_rms_mm": tk.get("tip_rms_mm")}
 
 
+def _failed(exc: BaseException, t0: float) -> dict:
+    """The result of an item that failed with ``exc`` (its exit status and one-line message, as
+    the single command would give them), started at ``t0`` (:func:`time.perf_counter`)."""
+    code, text = exit_status(exc)
+    return {"status": "failed", "exit_code": code, "error": text, "seconds": time.perf_counter() - t0}
+
+
 def run_item(pipeline: Any, settings: BatchSettings, image: Path, out: Path) -> dict:
     """Run one image with a ready pipeline; never raises: failures become the entry's status."""
     from handwriting.pipeline import run
@@ -205,8 +212,7 @@ def run_item(pipeline: Any, settings: BatchSettings, image: Path, out: Path) -> 
     try:
         result = run(settings.run_config(image, out), pipeline=pipeline)
     except Exception as exc:  # noqa: BLE001 - a failed item never stops the others
-        code, text = exit_status(exc)
-        return {"status": "failed", "exit_code": code, "error": text, "seconds": time.perf_counter() - t0}
+        return _failed(exc, t0)
     t = result.report.get("timing_s", {})
     stages = float(sum(v for k, v in t.items() if k not in ("total", "setup")))
     return {
@@ -393,8 +399,7 @@ def _precheck(image: Path) -> dict | None:
     try:
         read_image(image)
     except Exception as exc:  # noqa: BLE001
-        code, text = exit_status(exc)
-        return {"status": "failed", "exit_code": code, "error": text, "seconds": time.perf_counter() - t0}
+        return _failed(exc, t0)
     return None
 
 
