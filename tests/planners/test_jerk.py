@@ -140,7 +140,8 @@ def test_pen_tip_passes_the_planned_points(planner_for, make_random_plan):
 def test_straight_hop_is_a_double_s_close_to_ruckig(make_joint_path):
     """A two-waypoint move: the filtered trapezoid against Ruckig's exact time-optimal jerk-limited
     rest-to-rest profile of the same scalar path (state to state, no waypoints, offline)."""
-    ruckig = pytest.importorskip("ruckig")
+    import ruckig  # the test extra pins it
+
     spec = get_robot("iiwa")
     q0 = spec.q_home
     for delta in (3e-4, 1e-2, 0.5):
@@ -190,6 +191,27 @@ def test_straight_law_picks_the_shortest_filtered_trapezoid():
             T, cruise = 2.0 * math.sqrt(1.0 / a), 0.0
         ww = a * 0.001 if cruise >= a * 0.001 else 2 * a * 0.001
         assert total <= T + ww + 1e-9
+
+
+@pytest.mark.parametrize(
+    "length, v, a, gain",
+    [(1.0, 2.0, 10.0, 0.001), (0.01, 1.0, 5.0, 0.01), (0.3, 0.5, 20.0, 0.002), (1e-4, 2.0, 10.0, 0.05)],
+)
+def test_straight_law_is_within_1e4_of_the_best_acceleration(length, v, a, gain):
+    """Against a fine sweep of the acceleration (20,001 values of lam a, lam in [1e-3, 1]): the
+    chosen filtered trapezoid is at most 1e-4 longer (measured 0 to 5e-5)."""
+
+    def filtered(acc):
+        if acc * length > v * v:
+            t_total, cruise = length / v + v / acc, length / v - v / acc
+        else:
+            t_total, cruise = 2.0 * math.sqrt(length / acc), 0.0
+        return t_total + (acc * gain if cruise >= acc * gain else 2.0 * acc * gain)
+
+    grid, sd, w = straight_law(length, v, a, gain)
+    total = float(np.sum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:]))) + w
+    best = min(filtered(a * lam) for lam in np.geomspace(1e-3, 1.0, 20001))
+    assert best <= total * (1 + 1e-6) and total <= best * (1 + 1e-4)
 
 
 @pytest.mark.parametrize("j", [1e-3, 1e-2])
