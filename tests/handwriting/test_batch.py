@@ -114,15 +114,18 @@ def test_bad_usage_is_one_line_and_writes_nothing(tmp_path, capsys):
     assert main(["batch", "--out", str(out), str(tmp_path / "empty")]) == 2
     assert "holds no image" in _one_error(capsys)
     (tmp_path / "file").write_text("x")
-    for bad_out in (tmp_path / "file", tmp_path / "file" / "sub"):
+    for bad_out, why in (
+        (tmp_path / "file", "is a file, expected a folder"),
+        (tmp_path / "file" / "sub", "is not a folder"),
+    ):
         assert main(["batch", "--out", str(bad_out), str(img)]) == 2
-        _one_error(capsys)
+        assert why in _one_error(capsys)
     assert main(["batch", "--out", str(out), "--rate", "-3", str(img)]) == 2
-    _one_error(capsys)
+    assert "argument --rate: expected a positive number, got '-3'" in _one_error(capsys)
     assert main(["batch", "--out", str(out), "--style", "cursive", str(img)]) == 2
     assert "unknown style" in _one_error(capsys)
     assert main(["batch", "--out", str(out)]) == 2  # no INPUT
-    _one_error(capsys)
+    assert "the following arguments are required: INPUT" in _one_error(capsys)
     assert not out.exists()
 
 
