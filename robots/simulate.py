@@ -214,11 +214,9 @@ class Simulator:
                 "kd_per_s": s.kd,
                 "model": "exact (rotor inertia, viscous friction and pen included)",
             }
-        else:
-            ctrl = self.interface.to_dict()
-        if s.controller == "ideal":
             left_out = "Coulomb friction"
         else:
+            ctrl = self.interface.to_dict()
             left_out = (
                 ("" if s.model_rotor_inertia else "rotor inertia, ")
                 + "viscous friction, "
