@@ -172,7 +172,7 @@ class Scene:
     holder : PenHolder or None
         The spring-loaded pen holder (None: a rigid pen).
     holder_joint : PrismaticJoint or None
-        The holder's joint (its model instance ``holder_instance``), position = compression (m).
+        The holder's joint (its model instance :attr:`holder_instance`), position = compression (m).
     """
 
     spec: RobotSpec
@@ -190,7 +190,11 @@ class Scene:
     contact: ContactSettings = field(default_factory=ContactSettings)
     holder: PenHolder | None = None
     holder_joint: PrismaticJoint | None = None
-    holder_instance: ModelInstanceIndex | None = None
+
+    @property
+    def holder_instance(self) -> ModelInstanceIndex | None:
+        """The holder's model instance (``pen_holder``: its slider and joint); None for a rigid pen."""
+        return None if self.holder_joint is None else self.holder_joint.model_instance()
 
 
 def _contact_properties(contact: ContactSettings) -> ProximityProperties:
@@ -208,7 +212,7 @@ def _contact_properties(contact: ContactSettings) -> ProximityProperties:
 
 def _add_holder(
     plant: MultibodyPlant, pen_body: RigidBody, holder: PenHolder, length_m: float
-) -> tuple[RigidBody, PrismaticJoint, ModelInstanceIndex]:
+) -> tuple[RigidBody, PrismaticJoint]:
     """The holder's slider (own model instance) on a prismatic joint along the pen axis, its
     preloaded spring and damping; the slider's frame is the pen's at zero compression."""
     instance = plant.AddModelInstance("pen_holder")
@@ -234,7 +238,7 @@ def _add_holder(
     plant.AddForceElement(PrismaticSpring(joint, -holder.preload_n / k, k))
     if holder.lift_force_n > 0.0:  # the pen lift's solenoid: a force along the joint
         plant.AddJointActuator("pen_lift", joint)
-    return slider, joint, instance
+    return slider, joint
 
 
 def _add_pen(
@@ -245,7 +249,7 @@ def _add_pen(
     contact: ContactSettings | None,
     mass_kg: float | None = None,
     holder: PenHolder | None = None,
-) -> tuple[RigidBody, Frame, GeometryId | None, tuple[RigidBody, PrismaticJoint, ModelInstanceIndex] | None]:
+) -> tuple[RigidBody, Frame, GeometryId | None, tuple[RigidBody, PrismaticJoint] | None]:
     pen = spec.pen
     mass = pen.mass_kg if mass_kg is None else float(mass_kg)
     if holder is not None:
@@ -441,5 +445,4 @@ def build_scene(
         contact=contact,
         holder=holder,
         holder_joint=None if held is None else held[1],
-        holder_instance=None if held is None else held[2],
     )
