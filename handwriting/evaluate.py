@@ -104,7 +104,7 @@ def set_style(model: Any, *, real: bool, variant: str | None = None) -> str | No
     styles = list(getattr(model, "styles", None) or [])
     if not styles:
         return None
-    from handwriting.models import HUMAN_STYLE, PAPER_STYLE
+    from handwriting.trained_model import HUMAN_STYLE, PAPER_STYLE
 
     default = getattr(model, "default_style", None) or styles[0]
     if real:

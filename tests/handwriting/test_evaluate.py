@@ -417,3 +417,19 @@ def test_refinement_on_the_synthetic_sets():
         ref = ev.evaluate_model(m, variants=[v], per_digit=20, seed=1000, refine=True)[v]
         assert ref.refined and not raw.refined
         assert ref.mean < limit and ref.mean < raw.mean + 0.002, (v, raw.mean, ref.mean)
+
+
+def test_set_style_of_the_numpy_model_needs_no_torch():
+    """real_figure asks set_style of the NumPy model: the style names come from the torch-free
+    handwriting.trained_model (importing torch for them cost ~3 s)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, handwriting, handwriting.evaluate as e; m = handwriting.load_model(); "
+        "print(e.set_style(m, real=True), e.set_style(m, real=False, variant='s-mnist'), "
+        "e.set_style(m, real=False, variant=e.HUMAN_SET)); assert 'torch' not in sys.modules, 'torch imported'"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["human", "paper", "human"]
