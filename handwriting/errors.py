@@ -6,6 +6,11 @@ exit status (2: bad input or usage, 3: valid request that cannot be carried out)
 
 from __future__ import annotations
 
+import errno
+
+#: The errnos of a full disk or quota: a valid request that cannot be carried out (exit 3).
+DISK_FULL_ERRNOS = (errno.ENOSPC, errno.EDQUOT)
+
 
 class HandwriteError(Exception):
     """Base class of every error raised by :mod:`handwriting`."""
@@ -74,14 +79,12 @@ def exit_status(exc: BaseException) -> tuple[int, str]:
     """The exit status and the one-line message of an exception that ended a command (or, in
     ``handwrite batch``, one item): a typed error's ``exit_code`` and text; 3 for running out
     of memory or disk space; 1 (an internal error) for anything else. The text is one line."""
-    import errno
-
     code = getattr(exc, "exit_code", None)
     if isinstance(code, int):
         text = str(exc)
     elif isinstance(exc, MemoryError):
         code, text = 3, "out of memory"
-    elif isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+    elif isinstance(exc, OSError) and exc.errno in DISK_FULL_ERRNOS:
         where = f" ({exc.filename})" if exc.filename else ""
         code, text = 3, f"no space left on the disk{where}: free some space and run again"
     else:

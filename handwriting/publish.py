@@ -26,7 +26,6 @@ the hidden temporary folders), never a user's other files.
 
 from __future__ import annotations
 
-import errno
 import fcntl
 import os
 import shutil
@@ -36,14 +35,13 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from handwriting.errors import DiskFullError, OutputError
+from handwriting.errors import DISK_FULL_ERRNOS, DiskFullError, OutputError
 
 __all__ = ["OutputSet", "MARKER", "TMP_PREFIX", "LOCK_NAME", "output_error", "remove_stale"]
 
 MARKER = "report.json"  # written last: a folder holding it holds a complete set
 TMP_PREFIX = ".handwrite-tmp-"
 LOCK_NAME = ".handwrite.lock"
-_FULL = (errno.ENOSPC, errno.EDQUOT)
 
 
 def output_error(exc: OSError, what: str) -> OutputError:
@@ -51,7 +49,7 @@ def output_error(exc: OSError, what: str) -> OutputError:
     :class:`DiskFullError` (exit 3, valid but cannot be carried out), anything else
     :class:`OutputError` (exit 2)."""
     reason = exc.strerror or str(exc) or type(exc).__name__
-    if exc.errno in _FULL:
+    if exc.errno in DISK_FULL_ERRNOS:
         return DiskFullError(f"cannot write {what}: {reason} (free some space and run again)")
     return OutputError(f"cannot write {what}: {reason}")
 
