@@ -70,7 +70,7 @@ class PenPress:
         self._p_T = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, -spec.pen.length_m]])
         h = settings.holder
         self.lift: LiftTiming | None = None
-        if h is not None and h.lift_force_n > 0.0:
+        if h is not None and h.has_lift:
             self.lift = lift_timing(h, settings.contact, settings.pen_down_depth_m, settings.ink_force_n)
 
     def _lift_events(self, pen: np.ndarray, times: np.ndarray) -> tuple[list[float], list[float]]:

@@ -137,6 +137,11 @@ class PenHolder:
             if not getattr(self, name) >= 0:
                 raise ValueError(f"PenHolder.{name} must be non-negative")
 
+    @property
+    def has_lift(self) -> bool:
+        """Whether the holder has a pen lift (``lift_force_n > 0``; :mod:`robots.pen_lift`)."""
+        return self.lift_force_n > 0.0
+
     def to_dict(self) -> dict:
         """The holder's figures by field name (the report's ``pen_holder``)."""
         return asdict(self)
@@ -236,7 +241,7 @@ def _add_holder(
     k = holder.stiffness_n_per_m
     # force on the slider -k (x - x0) with x0 = -preload / k: the preload at the stop x = 0.
     plant.AddForceElement(PrismaticSpring(joint, -holder.preload_n / k, k))
-    if holder.lift_force_n > 0.0:  # the pen lift's solenoid: a force along the joint
+    if holder.has_lift:  # the pen lift's solenoid: a force along the joint
         plant.AddJointActuator("pen_lift", joint)
     return slider, joint
 

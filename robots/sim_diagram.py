@@ -155,7 +155,7 @@ def build_writing_diagram(
     tau_logger = builder.AddSystem(VectorLogSink(n, dt))
     builder.Connect(tau_port, tau_logger.get_input_port())
     lift_source = None
-    if scene.holder is not None and scene.holder.lift_force_n > 0.0:
+    if scene.holder is not None and scene.holder.has_lift:
         lift_source = builder.AddSystem(TrajectorySource(PiecewisePolynomial(np.zeros((1, 1)))))
         builder.Connect(lift_source.get_output_port(), plant.get_actuation_input_port(scene.holder_instance))
     diagram = builder.Build()

@@ -223,7 +223,7 @@ class Simulator:
                 + ("" if self.interface.compensates_friction else "Coulomb friction, ")
                 + "the pen's mass"
                 + ("" if s.holder is None else ", the spring-loaded pen holder")
-                + ("" if s.holder is None or s.holder.lift_force_n <= 0 else " and its pen lift")
+                + (" and its pen lift" if s.holder is not None and s.holder.has_lift else "")
             )
         return {
             "controller": {"controller": s.controller, **ctrl},

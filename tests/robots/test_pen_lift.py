@@ -15,6 +15,7 @@ def test_retraction_balances_spring_preload_and_weight():
     assert h.lift_force_n == pytest.approx(h.preload_n + h.stiffness_n_per_m * x + 9.81 * h.slider_mass_kg)
     assert x == pytest.approx(7.07e-3, abs=1e-5) and x < h.travel_m  # short of the back stop
     assert retracted_compression(PenHolder(lift_force_n=0.0)) == 0.0
+    assert h.has_lift and not PenHolder(lift_force_n=0.0).has_lift
 
 
 def test_lift_timing_of_the_default_holder():
