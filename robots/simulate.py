@@ -318,8 +318,9 @@ class Simulator:
         tip = self.tip_positions(q)
         planned_tip = self._planned_tip(planned_tip_path, plan)
         contact = force > self.settings.ink_force_n
-        ink = [tip[a:b].copy() for a, b in runs(contact)]
-        ink_t = [times[a:b].copy() for a, b in runs(contact)]
+        strokes = runs(contact)
+        ink = [tip[a:b].copy() for a, b in strokes]
+        ink_t = [times[a:b].copy() for a, b in strokes]
         post = time.perf_counter() - t_post
         sim_time = float(times[-1])
         return SimResult(
