@@ -9,9 +9,10 @@ every piece is retimed from rest to rest:
   grid point (an extra TOPP-RA constraint; ``J`` is Drake's tip Jacobian, supplied by the
   caller as ``tip_gain``), also checked densely;
 * ``q(s)``: a not-a-knot cubic spline through the piece's waypoints;
-* TOPP-RA (``toppra``, seidel solver) on a grid of ``grid_per_interval`` intervals per waypoint
-  interval, joint velocity and acceleration constraints (interpolation discretisation), and
-  the constant-acceleration time law (``ParametrizeConstAccel``);
+* TOPP-RA (:func:`planners.path_speeds.path_speeds`: its structured reachability solver by
+  default, or the ``toppra`` library's seidel solver, ``RetimeSettings.solver``) on a grid of
+  ``grid_per_interval`` intervals per waypoint interval, joint velocity and acceleration
+  constraints (interpolation discretisation), and the constant-acceleration time law;
 * a piece with two waypoints, or shorter than ``short_piece_m``, is a straight joint-space move
   with the exact time-optimal trapezoidal (or triangular) profile; a piece that does not move
   is dropped.
