@@ -330,11 +330,11 @@ def _filter_collisions(
     table_body: RigidBody | None,
     paper: GeometryId | None,
 ) -> None:
+    pen_indices = {b.index() for b in pen_bodies}
     arm_ids: list[GeometryId] = []
     for index in plant.GetBodyIndices(arm):
-        body = plant.get_body(index)
-        if body.index() not in [b.index() for b in pen_bodies]:
-            arm_ids.extend(plant.GetCollisionGeometriesForBody(body))
+        if index not in pen_indices:
+            arm_ids.extend(plant.GetCollisionGeometriesForBody(plant.get_body(index)))
     pen_ids = [g for b in pen_bodies for g in plant.GetCollisionGeometriesForBody(b)]
     decl = CollisionFilterDeclaration().ExcludeWithin(GeometrySet(arm_ids + pen_ids))
     if table_body is not None:
