@@ -76,3 +76,12 @@ def test_a_bound_that_stops_the_path_is_a_limits_error():
         time_law(grid, sd)
     with pytest.raises(ValueError, match="unknown path-speed solver"):
         path_speeds(path, grid, np.ones(2), np.ones(2), 3, None, "simplex")  # type: ignore[arg-type]
+
+
+def test_no_feasible_speeds_is_a_limits_error_with_the_default_solver():
+    """The default solver's own failure path (the toppra one is tested in test_retime by a
+    monkeypatched toppra): a path with no joint motion leaves the speed unbounded, not finite."""
+    path = CubicSpline([0.0, 0.5, 1.0], np.zeros((3, 2)))
+    with pytest.raises(LimitsError, match="no time parameterisation .* 3 waypoints") as err:
+        path_speeds(path, np.linspace(0.0, 1.0, 11), np.ones(2), np.ones(2), 3)
+    assert err.value.exit_code == 3
