@@ -142,20 +142,16 @@ class Pipeline:
 
             self.predict(np.stack([d.image for d in self.preprocess(_warm_page())]))
             self.planner.plan([demo_digit("1")])
-        self.simulator = None
-        self.simulators: dict = {}
+        self.simulators: dict = {}  # by controller name
         if simulate:
             self.build_simulator()
 
     def build_simulator(self, controller: str = "real") -> None:
-        """Build the contact simulation with ``controller`` (once each; ``simulator`` is the
-        real controller's)."""
+        """Build the contact simulation with ``controller`` into ``simulators`` (once each)."""
         if controller not in self.simulators:
             from robots.simulate import SimSettings, Simulator
 
             self.simulators[controller] = Simulator(self.spec, SimSettings(controller=controller))
-        if controller == "real":
-            self.simulator = self.simulators["real"]
 
     # ---- stages, each a function of plain values -------------------------------------------
 
