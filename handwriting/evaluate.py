@@ -377,6 +377,26 @@ def evaluate_real(
     return evaluate_predictions(name, a, b, traces.labels, style=style, mode=mode, refined=mode == "trace")
 
 
+def _traced_real(model: Any, traces: Traces, style: str | None, refine: bool) -> list[Any]:
+    """:func:`handwriting.tracing.trace_images_details` of the traced set's images (one
+    :class:`handwriting.tracing.Traced` each), warning on stderr of those the product refused."""
+    from handwriting.tracing import trace_images_details
+
+    traced, refused = trace_images_details(traces.images, model, style, refine)
+    if refused:
+        print(
+            f"handwrite: warning: {refused} of {len(traced)} images refused as holding no digit; "
+            "traced as one digit through preprocess",
+            file=sys.stderr,
+        )
+    return traced
+
+
+def _resampled(paths: Sequence[np.ndarray], n_points: int) -> np.ndarray:
+    """(N, n_points, 2): each path resampled to ``n_points`` by arc length."""
+    return np.stack([resample_arclength(p, n_points) for p in paths])
+
+
 def _real_paths(
     model: Any, traces: Traces, mode: str, style: str | None, n_points: int = 301
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -385,21 +405,23 @@ def _real_paths(
     from handwriting.affine import map_points
 
     if mode in ("trace", "trace-norefine"):
-        from handwriting.tracing import trace_images
-
-        paths, refused = trace_images(traces.images, model, style, refine=mode == "trace")
-        if refused:
-            print(
-                f"handwrite: warning: {refused} of {len(paths)} images refused as holding no digit; "
-                "traced as one digit through preprocess",
-                file=sys.stderr,
-            )
+        paths = [np.concatenate(t.paths) for t in _traced_real(model, traces, style, mode == "trace")]
     else:
         x, affs = real_inputs(traces, mode)
         paths = [map_points(A, p) for A, p in zip(affs, _predict(model, x, style))]
-    a = np.stack([resample_arclength(p, n_points) for p in paths])
-    b = np.stack([resample_arclength(p, n_points) for p in traces.paths])
-    return a, b
+    return _resampled(paths, n_points), _resampled(traces.paths, n_points)
+
+
+def _real_trace_paths(
+    model: Any, traces: Traces, style: str | None, n_points: int = 301
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_real_paths` of the modes ``trace-norefine`` and ``trace`` and the traced paths
+    from one pass of the product (refinement starts from the network's paths):
+    (N, n_points, 2) each."""
+    traced = _traced_real(model, traces, style, True)
+    before = _resampled([np.concatenate(t.network_paths) for t in traced], n_points)
+    after = _resampled([np.concatenate(t.paths) for t in traced], n_points)
+    return before, after, _resampled(traces.paths, n_points)
 
 
 # --------------------------------------------------------------------------------------------

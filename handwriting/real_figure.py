@@ -24,12 +24,11 @@ __all__ = ["worst_paths", "draw_worst"]
 def worst_paths(model: Any, real: Path, n: int = 20, style: str | None = None) -> dict[str, Any]:
     """The traced set's paths without and with refinement (MNIST px, arc-length resampled to
     301 points), their DTW measures, and the indices of the ``n`` worst without refinement."""
-    from handwriting.evaluate import _real_paths, load_traces, paper_measure, set_style
+    from handwriting.evaluate import _real_trace_paths, load_traces, paper_measure, set_style
 
     traces = load_traces(real)
     style = set_style(model, real=True) if style is None else style
-    before, truth = _real_paths(model, traces, "trace-norefine", style)
-    after, _ = _real_paths(model, traces, "trace", style)
+    before, after, truth = _real_trace_paths(model, traces, style)
     d0, d1 = paper_measure(before, truth), paper_measure(after, truth)
     worst = np.argsort(-d0, kind="stable")[:n]
     return {

@@ -26,7 +26,7 @@ from handwriting.refine import DEFAULT_REFINE, RefineSettings
 if TYPE_CHECKING:  # pragma: no cover
     from handwriting.image_settings import ImageSource, Preprocessed
 
-__all__ = ["Traced", "trace", "trace_details", "trace_digits", "trace_images"]
+__all__ = ["Traced", "trace", "trace_details", "trace_digits", "trace_images", "trace_images_details"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,14 @@ class Traced:
     paths: list[np.ndarray]
     refined: bool
     style: str | None
+
+    @property
+    def network_paths(self) -> list[np.ndarray]:
+        """The network's own paths (``predicted_net``, before refinement) in the input image's
+        pixels: what ``paths`` is without refinement."""
+        from handwriting.affine import map_points
+
+        return [map_points(d.transform, p) for d, p in zip(self.digits, self.predicted_net)]
 
 
 _MODEL: list[Any] = []
@@ -187,11 +195,24 @@ def trace_images(
     (:class:`handwriting.errors.HandwriteError`); those are traced as one digit through
     :func:`handwriting.images.preprocess_details` instead, so that every image has a path.
     """
+    traced, refused = trace_images_details(images, model, style, refine, settings)
+    return [np.concatenate(t.paths) for t in traced], refused
+
+
+def trace_images_details(
+    images: Sequence[Any] | np.ndarray,
+    model: Any,
+    style: str | None = None,
+    refine: bool = True,
+    settings: RefineSettings = DEFAULT_REFINE,
+) -> tuple[list[Traced], int]:
+    """:func:`trace_images` with each image's :class:`Traced` (its ``paths`` joined are the
+    image's path; with refinement, ``network_paths`` joined are the path without it)."""
     from handwriting.errors import HandwriteError
     from handwriting.images import preprocess_details
     from handwriting.segment import preprocess_digits
 
-    out: list[np.ndarray] = []
+    out: list[Traced] = []
     refused = 0
     for img in images:
         digits: Sequence[Any]
@@ -200,5 +221,5 @@ def trace_images(
         except HandwriteError:
             refused += 1
             digits = [preprocess_details(img)]
-        out.append(np.concatenate(trace_digits(digits, model, style, refine, settings).paths))
+        out.append(trace_digits(digits, model, style, refine, settings))
     return out, refused

@@ -58,6 +58,8 @@ def test_without_refinement_trace_is_the_network_mapped_back(model):
     assert t.refined and t.params.shape == (1, 55) and t.paths_net.shape == (1, 301, 2)
     np.testing.assert_allclose(t.paths[0], map_points(t.digits[0].transform, t.paths_net[0]), atol=1e-9)
     np.testing.assert_allclose(t.predicted_net[0], model.predict_trajectories(x[None])[0], atol=1e-6)
+    # the refined trace keeps the unrefined one: its network paths are trace(refine=False)'s, bit for bit
+    np.testing.assert_array_equal(t.network_paths[0], raw[0])
 
 
 def test_style_and_bad_input(model):
