@@ -264,6 +264,34 @@ def test_tracking_within_measured_bounds(robot_run):
     assert {"strokes_planned", "strokes_drawn", "down_contact_fraction", "up_contact_fraction"} <= set(d["pen"])
 
 
+# The rigid pen (no holder, no pen lift) pressed 0.4 mm by the ramp from rest (hover 0, 20 ms
+# ramp; PenPress._ramp_commands), ideal controller, the same "4" and plan; measured (iiwa /
+# panda / ur5e): tip rms 0.0031 / 0.0054 / 0.0165 mm, max 0.0041 / 0.0066 / 0.0193 mm, ink
+# DTW 0.0174 / 0.0172 / 0.0242 mm, tip depth 0.374 / 0.367 / 0.375 mm, every pen-down sample
+# in contact and no pen-up one. Bounds about twice those.
+RIGID_LIMITS = {
+    "iiwa": dict(tip_rms=0.0062, tip_max=0.0082, dtw=0.035),
+    "panda": dict(tip_rms=0.011, tip_max=0.013, dtw=0.035),
+    "ur5e": dict(tip_rms=0.033, tip_max=0.039, dtw=0.049),
+}
+
+
+@pytest.mark.parametrize("name", robot_names())
+def test_the_rigid_pens_ramp_press_still_writes(name):
+    spec = get_robot(name)
+    plan = _setup(name)[2]
+    rigid = SimSettings(controller="ideal", holder=None, hover_m=0.0, pen_down_depth_m=0.4e-3, press_ramp_s=0.02)
+    sim = Simulator(spec, rigid)
+    assert sim.scene.holder_instance is None and sim.scene.plant.num_positions() == spec.dof
+    res = sim.run(plan.trajectory)
+    m, lim = measure(res, None, spec), RIGID_LIMITS[name]
+    assert m.tip_rms_mm <= lim["tip_rms"] and m.tip_max_mm <= lim["tip_max"] and m.ink_dtw_mm <= lim["dtw"], m
+    assert m.down_contact_fraction >= 0.995 and m.up_contact_fraction <= 0.005, m
+    assert m.strokes_drawn == m.strokes_planned == 2
+    assert 0.3 < m.tip_depth_mm < 0.41  # pressed 0.4 mm, less the arm's give
+    assert sim.describe()["plant"]["pen_holder"] is None
+
+
 def test_tip_error_is_measured_in_the_paper_plane(robot_run):
     spec, sim, plan, res = robot_run
     # The planned tip (Drake FK of the planned joints) is on the paper while the pen is down.
