@@ -40,7 +40,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 _t_import = time.perf_counter()
-from robots.replay import draw_picture, ink_on_paper_mm, planned_on_paper_mm, record_html  # noqa: E402
+from robots.replay import draw_run_picture, record_html  # noqa: E402
 from robots.simulate import SimSettings, Simulator, measure  # noqa: E402
 
 _IMPORT_S = time.perf_counter() - _t_import
@@ -97,13 +97,7 @@ def _bench_robot(
             info = record_html(spec, res, out_dir / f"{name}-{d}.html")
             t_html = time.perf_counter() - tr
             tp = time.perf_counter()
-            draw_picture(
-                np.zeros((40, 40)),
-                paths[d],
-                ink_on_paper_mm(res, spec),
-                out_dir / f"{name}-{d}.png",
-                planned_on_paper=planned_on_paper_mm(res, spec),
-            )
+            draw_run_picture(np.zeros((40, 40)), paths[d], res, spec, out_dir / f"{name}-{d}.png")
             rec.append((info.size_bytes / 1e6, t_html, info.write_s, time.perf_counter() - tp, info.frames))
         print(
             f"{d:5d}  {traj.duration:5.2f}  {wall:6.3f}  {cpu:5.3f}  {sim_t / wall:6.2f}x  {sim_t / cpu:5.2f}x  "
