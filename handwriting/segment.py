@@ -127,7 +127,7 @@ def _column_groups(ink: Ink, min_overlap: float) -> list[np.ndarray]:
     """
     objects = find_objects(ink.labels)
     n = len(objects) + 1
-    kept = np.ones(n, dtype=bool) if ink.keep_lut is None else ink.keep_lut.copy()
+    kept = _lut(ink)
     kept[0] = False
     spans = sorted(
         (sl[1].start, sl[1].stop, lab) for lab, sl in enumerate(objects, start=1) if sl is not None and kept[lab]
@@ -396,7 +396,7 @@ def _row_lines(ink: Ink, ns: NumberSettings, max_pieces: int) -> list[np.ndarray
     """
     objects = find_objects(ink.labels)
     n = len(objects) + 1
-    kept = np.ones(n, dtype=bool) if ink.keep_lut is None else ink.keep_lut.copy()
+    kept = _lut(ink)
     kept[0] = False
     comps = [(sl[0].start, sl[0].stop, lab) for lab, sl in enumerate(objects, start=1) if sl is not None and kept[lab]]
     if not comps:
