@@ -62,6 +62,20 @@ def test_without_refinement_trace_is_the_network_mapped_back(model):
     np.testing.assert_array_equal(t.network_paths[0], raw[0])
 
 
+def test_trace_images_is_trace_of_each_image_joined(model):
+    from handwriting.tracing import trace_images, trace_images_details
+
+    files = [EXAMPLES / "digit7.jpg", EXAMPLES / "number2026.png"]
+    paths, refused = trace_images(files, model, "human")
+    assert refused == 0 and [len(p) for p in paths] == [301, 4 * 301]
+    for f, p in zip(files, paths):
+        np.testing.assert_array_equal(p, np.concatenate(handwriting.trace(f, "human", model=model)))
+    traced, _ = trace_images_details(files, model, "human", refine=False)
+    raw = [np.concatenate(handwriting.trace(f, "human", refine=False, model=model)) for f in files]
+    for t, r in zip(traced, raw):
+        np.testing.assert_array_equal(np.concatenate(t.paths), r)
+
+
 def test_style_and_bad_input(model):
     human = handwriting.trace(EXAMPLES / "digit3.png", model=model)
     paper = handwriting.trace(EXAMPLES / "digit3.png", style="paper", model=model)
