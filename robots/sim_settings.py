@@ -51,7 +51,8 @@ class SimSettings:
         preload, a 2.5 N pen-lift solenoid, :mod:`robots.pen_lift`); None for a rigid pen. The
         controllers' models do not know it. With the pen lift the contact begins and ends on the
         nib's own dynamics; without it (``lift_force_n = 0``) the arm presses through the
-        hover/swoop below.
+        hover/swoop below, which misses the 0.5 % pen-up contact aim (measured on the test "4",
+        3 mm press: 3.1-5.1 % pen-up with the real interfaces, 3.3-4.0 % ideal).
     lift_press_ramp_s : float
         With the pen lift: duration of the arm's quintic press to ``pen_down_depth_m`` before
         the nib's release and of its return after the nib is retracted (s). 100 ms: peak
