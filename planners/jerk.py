@@ -21,7 +21,7 @@ TOPP-RA bounds ``sd`` (velocity, acceleration) but not this. The method here:
    same range monotonically), and its path jerk is bounded by the jumps of ``sdd`` over ``w``.
    The window is chosen from ``|q'| |sdd(u) - sdd(u - w)| / w <= j_max`` (:func:`filter_width`).
    The piece gets ``w`` longer (2-8 ms).
-3. **Check and correct** (in :mod:`planners.retime`): a dense check at 1 kHz and
+3. **Check and correct** (in :func:`planners.retime.retime_piece`): a dense check at 1 kHz and
    at every knot / breakpoint time (both one-sided jerks). The window starts at half of
    :func:`filter_width`; a jerk excess dominated by the ``q' sddd`` term widens it (at most
    twice, the shortest result kept: measured cheaper than starting wide). Where TOPP-RA's

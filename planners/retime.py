@@ -65,7 +65,7 @@ from planners.path_speeds import (
 from planners.trajectory import JointTrajectory, TimedPiece
 from robots.registry import RobotSpec
 
-__all__ = ["RetimeSettings", "retime"]
+__all__ = ["RetimeSettings", "retime", "retime_piece"]
 
 log = logging.getLogger(__name__)  # silent unless the application configures logging (NullHandler on ``planners``)
 
@@ -160,11 +160,70 @@ def _straight_piece(
     return TimedPiece(t0=t0, t=t, s=grid, sd=sd, sdd=sdd, path=path, pen_down=pen_down)
 
 
-def _retime_piece(
+def retime_piece(
     q: np.ndarray,
     s: np.ndarray,
     v_max: np.ndarray,
     a_max: np.ndarray,
+    *,
+    pen_down: bool = False,
+    t0: float = 0.0,
+    tip_speed_limit: float | None = None,
+    tip_gain: TipGain | None = None,
+    settings: RetimeSettings = RetimeSettings(),
+    j_max: np.ndarray | None = None,
+) -> TimedPiece:
+    """Retime one piece from rest to rest.
+
+    Parameters
+    ----------
+    q : np.ndarray
+        (M, n) joint waypoints (rad), M >= 2.
+    s : np.ndarray
+        (M,) strictly increasing path coordinate of the waypoints.
+    v_max, a_max : np.ndarray
+        (n,) velocity and acceleration limits.
+    pen_down : bool
+    t0 : float
+        Start time of the piece in the trajectory.
+    tip_speed_limit : float, optional
+        Pen-tip speed limit (m/s).
+    tip_gain : callable, optional
+        Tip speed per unit path speed (see ``TipGain``); without it ``s`` is taken to be the
+        tip's arc length (gain 1).
+    settings : RetimeSettings
+    j_max : np.ndarray, optional
+        (n,) jerk limits (rad/s^3): a jerk-limited, C2 piece (see :mod:`planners.jerk`);
+        without them TOPP-RA's constant-acceleration piece.
+
+    Returns
+    -------
+    TimedPiece
+
+    Raises
+    ------
+    LimitsError
+        TOPP-RA finds no feasible parameterisation.
+    """
+    return _retime_piece(
+        q,
+        s,
+        v_max,
+        a_max,
+        pen_down=pen_down,
+        t0=t0,
+        tip_speed_limit=tip_speed_limit,
+        tip_gain=tip_gain,
+        settings=settings,
+        j_max=j_max,
+    )[0]
+
+
+def _retime_piece(
+    q,
+    s,
+    v_max,
+    a_max,
     *,
     pen_down: bool,
     t0: float,
@@ -173,15 +232,7 @@ def _retime_piece(
     settings: RetimeSettings,
     j_max: np.ndarray | None,
 ) -> tuple[TimedPiece, float]:
-    """Retime one piece from rest to rest: the piece (starting at ``t0``, s) and the duration of
-    its jerk-free TOPP-RA solve (s).
-
-    ``q`` (M, n) joint waypoints (rad), M >= 2, at ``s`` (M,) strictly increasing path
-    coordinates; ``v_max``, ``a_max`` (n,) limits; ``tip_speed_limit`` (m/s) with ``tip_gain``
-    (see ``TipGain``; without it ``s`` is the tip's arc length, gain 1); ``j_max`` (n,) jerk
-    limits (rad/s^3): a jerk-limited, C2 piece (:mod:`planners.jerk`), without them TOPP-RA's
-    constant-acceleration piece. LimitsError when TOPP-RA finds no feasible parameterisation.
-    """
+    """:func:`retime_piece` and the duration of the piece's jerk-free TOPP-RA solve (s)."""
     q = np.asarray(q, float)
     s = np.asarray(s, float)
     if len(s) < 2 or np.any(np.diff(s) <= 0):

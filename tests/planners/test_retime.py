@@ -13,8 +13,8 @@ import pytest
 import toppra.algorithm
 
 from planners.errors import InvalidPathError, LimitsError
-from planners.retime import RetimeSettings, retime
-from planners.trajectory import check_limits, sample_times
+from planners.retime import RetimeSettings, retime, retime_piece
+from planners.trajectory import JointTrajectory, check_limits, sample_times
 from robots.registry import get_robot
 
 FREE = RetimeSettings(jerk_limit=False)
@@ -83,6 +83,22 @@ def test_straight_two_waypoint_move_is_the_exact_time_optimal_profile(make_joint
         assert traj.duration == pytest.approx(expected, rel=1e-9)
         lc = check_limits(traj, spec, rate_hz=10000)
         assert max(lc.max_velocity_ratio, lc.max_acceleration_ratio) == pytest.approx(1.0, abs=1e-3)
+
+
+def test_retime_piece_is_the_two_waypoint_retime(make_joint_path):
+    """The public one-piece retimer gives the piece that ``retime`` builds for the same move:
+    the same duration (the exact time-optimal profile) and the same samples, at rest at both ends."""
+    spec = get_robot("iiwa")
+    q0 = spec.q_home
+    q1 = q0 + 0.05 * np.array([1.0, -0.5, 0.2, 0.0, 0.3, 0.0, 0.1])
+    traj = retime(make_joint_path(spec, [q0, q1], points=[[0, 0, 0], [0.01, 0, 0]]), spec, settings=FREE)
+    piece = retime_piece(np.array([q0, q1]), np.array([0.0, 0.01]), spec.v_max, spec.a_max, settings=FREE)
+    assert piece.duration == pytest.approx(traj.duration, rel=1e-12)
+    one = JointTrajectory([piece], traj.joint_names, q0)
+    t = np.linspace(0.0, traj.duration, 7)
+    for a, b in zip(one.sample(t), traj.sample(t)):
+        np.testing.assert_allclose(a, b, atol=1e-12)
+    np.testing.assert_allclose(one.sample([0.0, piece.duration])[1], 0.0, atol=1e-9)
 
 
 def test_zero_length_and_tiny_moves(make_joint_path, tiny_moves):
