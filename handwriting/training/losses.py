@@ -59,7 +59,9 @@ def _path_distance(
     return _traj_distance(resample_arclength_torch(pred_traj, n), true_path)
 
 
-def ink_distance(pred_traj: torch.Tensor, points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+def ink_distance(
+    pred_traj: torch.Tensor, points: torch.Tensor, mask: torch.Tensor, *, dense: bool = False
+) -> torch.Tensor:
     """Symmetric chamfer distance between predicted paths and the ink's medial axis.
 
     Parameters
@@ -70,6 +72,11 @@ def ink_distance(pred_traj: torch.Tensor, points: torch.Tensor, mask: torch.Tens
         Medial-axis points (:func:`handwriting.images.medial_axis_points`), padded.
     mask : (B, K) bool tensor
         True for real points (at least one per row).
+    dense : bool
+        Differentiate through the whole (B, T, K) table of squared distances (the first
+        formulation, kept as the reference). The default finds each point's nearest partner
+        without gradient and differentiates only at those pairs: the same values bit for bit,
+        the same gradient to float rounding, a third of the time.
 
     Returns
     -------
@@ -82,12 +89,67 @@ def ink_distance(pred_traj: torch.Tensor, points: torch.Tensor, mask: torch.Tens
     # tensor), about each path's centre for precision; the square root only of the minima.
     c = path.detach().mean(dim=1, keepdim=True)
     p, q = path - c, points - c
+    to_ink2, to_path2 = _dense_minima(p, q, mask) if dense else _nearest_minima(p, q, mask)
+    to_ink = torch.sqrt(to_ink2 + 1e-6).mean(dim=1)
+    m = mask.to(p.dtype)
+    to_path = (torch.sqrt(to_path2 + 1e-6) * m).sum(dim=1) / m.sum(dim=1).clamp(min=1.0)
+    return 0.5 * (to_ink + to_path)
+
+
+def _dense_minima(p: torch.Tensor, q: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, T) squared distance of each path point to the nearest ink point and (B, K) of each ink
+    point to the nearest path point (padding: about 1e12), px^2, through the whole (B, T, K) table."""
     d2 = (p * p).sum(-1)[:, :, None] + (q * q).sum(-1)[:, None, :] - 2.0 * torch.bmm(p, q.transpose(1, 2))  # (B, T, K)
     d2 = d2.clamp(min=0.0) + (~mask)[:, None, :].to(d2.dtype) * 1e12
-    to_ink = torch.sqrt(d2.min(dim=2).values + 1e-6).mean(dim=1)
-    m = mask.to(d2.dtype)
-    to_path = (torch.sqrt(d2.min(dim=1).values + 1e-6) * m).sum(dim=1) / m.sum(dim=1).clamp(min=1.0)
-    return 0.5 * (to_ink + to_path)
+    return d2.min(dim=2).values, d2.min(dim=1).values
+
+
+_CHUNK = 4
+"""Paths per block of :func:`_nearest` (a (4, 301, 256) float32 table, 1.2 MB, stays in cache; 1, 2
+and 8 measured slower here, the whole batch at once 3x slower)."""
+
+
+def _nearest_minima(p: torch.Tensor, q: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`_dense_minima`'s values, differentiable only at the nearest pairs (the gradient of
+    a minimum is that of its argument at the minimum)."""
+    with torch.no_grad():
+        to_ink2, k_near, to_path2, t_near = _nearest(p.detach(), q, mask)
+    q_near = torch.gather(q, 1, k_near[..., None].expand(-1, -1, q.shape[2]))
+    p_near = torch.gather(p, 1, t_near[..., None].expand(-1, -1, p.shape[2]))
+    return _with_gradient(to_ink2, p - q_near), _with_gradient(to_path2, p_near - q)
+
+
+def _nearest(
+    p: torch.Tensor, q: torch.Tensor, mask: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Nearest ink point of each path point and nearest path point of each ink point: (B, T)
+    squared distances and indices into K, (B, K) squared distances and indices into T.
+
+    The table is :func:`_dense_minima`'s, element for element (the same operations, in blocks of
+    :data:`_CHUNK` paths, only up to the last column holding a real point, padding pushed away
+    through ``|q|^2``), not yet clamped at 0 (:func:`_with_gradient` does, after the minimum:
+    the same minima). Padded ink points get 1e12 and index 0."""
+    b, t, k = p.shape[0], p.shape[1], q.shape[1]
+    kb = int(mask.any(dim=0).nonzero().max()) + 1  # the columns after it are padding in every row
+    pp = (p * p).sum(-1)
+    qq = (q[:, :kb] * q[:, :kb]).sum(-1) + (~mask[:, :kb]).to(p.dtype) * 1e12
+    qt = q[:, :kb].transpose(1, 2)
+    to_ink2, k_near = p.new_empty(b, t), torch.empty(b, t, dtype=torch.int64, device=p.device)
+    to_path2, t_near = p.new_full((b, k), 1e12), torch.zeros(b, k, dtype=torch.int64, device=p.device)
+    for i in range(0, b, _CHUNK):
+        s = slice(i, i + _CHUNK)
+        d2 = pp[s, :, None] + qq[s, None, :]
+        d2.sub_(torch.bmm(p[s], qt[s]), alpha=2.0)
+        to_ink2[s], k_near[s] = d2.min(dim=2)
+        to_path2[s, :kb], t_near[s, :kb] = d2.min(dim=1)
+    return to_ink2, k_near, to_path2, t_near
+
+
+def _with_gradient(d2: torch.Tensor, diff: torch.Tensor) -> torch.Tensor:
+    """``d2`` (no gradient) clamped at 0, carrying the gradient of ``|diff|^2`` where ``d2 >= 0``
+    (the clamp's: none where the rounding made it negative)."""
+    f = (diff * diff).sum(-1) * (d2 >= 0).to(d2.dtype)
+    return d2.clamp(min=0.0) + (f - f.detach())
 
 
 def _loss(

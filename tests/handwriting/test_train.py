@@ -524,6 +524,39 @@ def test_ink_distance_matches_a_direct_computation(rng):
     assert torch.isfinite(x.grad).all()
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_ink_distance_nearest_pairs_equal_the_dense_reference(rng, dtype):
+    """The default ink distance (nearest pairs found without gradient) against the dense
+    formulation it replaced: values bit for bit, gradients to float rounding (a batch not a
+    multiple of the block size, ragged padding, ties; in float64 ink points 1e-8 px off the
+    path, whose squared distances round to either side of 0: those clamped to 0 pass no
+    gradient, as the dense clamp's. In float32 such pairs are left out: there the dense
+    gradient, 2 g p - 2 g q, loses to cancellation what the nearest-pair one, 2 g (p - q), keeps)."""
+    from handwriting.training import ink_distance, resample_arclength_torch
+
+    b, t, k = 11, 301, 90
+    paths = (np.cumsum(rng.normal(scale=0.3, size=(b, t, 2)), axis=1) + 20).astype(dtype)
+    pts = (rng.random((b, k, 2)) * 30 + 5).astype(dtype)
+    count = rng.integers(50, k - 10, b)
+    mask = np.arange(k)[None] < count[:, None]  # ragged padding: the last 10 columns are padding in every row
+    mask[3, 5] = False  # a hole inside a row too
+    pts[~mask] = 0.0
+    pts[0, 1] = pts[0, 0]  # two equal ink points: a tie for every path point
+    paths[2, 150:] = paths[2, 150]  # a path standing still: equal path points, ties the other way
+    if dtype == np.float64:
+        pts[1, :40] = resample_arclength_torch(torch.tensor(paths[1:2]), t)[0, :280:7].numpy() + 1e-8
+    got, want = [], []
+    for dense, out in ((False, got), (True, want)):
+        x = torch.tensor(paths, requires_grad=True)
+        d = ink_distance(x, torch.tensor(pts), torch.tensor(mask), dense=dense)
+        (d * torch.arange(1.0, b + 1, dtype=x.dtype)).sum().backward()
+        out += [d.detach(), x.grad]
+    assert torch.equal(got[0], want[0])
+    scale = want[1].abs().amax(dim=(1, 2))  # each path's largest gradient entry
+    assert bool((scale > 0).all())
+    assert float(((got[1] - want[1]).abs().amax(dim=(1, 2)) / scale).max()) <= 1e-6
+
+
 def _fake_mnist(folder: Path, n_test: int = 40) -> None:
     """MNIST-like IDX files whose usable training images (indices >= 1000) are synthetic digits."""
     import cv2
