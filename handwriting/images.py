@@ -60,6 +60,7 @@ from handwriting.image_settings import (
 )
 from handwriting.ink import (
     Ink,
+    _box,
     find_ink,
     ink_mask,
     medial_axis_points,
@@ -125,17 +126,56 @@ def _canvas(ink: Ink, s: PreprocessSettings, scale: float, cx: float, cy: float,
 _RIDGE_OFFSET = 0.3
 
 
-def _restroke(canvas_mask: np.ndarray, radius: float) -> np.ndarray:
-    """Re-draw binary ink along its medial axis with a pen of ``radius`` (canvas pixels).
+def _restroke(canvas_mask: np.ndarray, radius: float, k: int) -> np.ndarray:
+    """Re-draw binary ink along its medial axis with a pen of ``radius`` (canvas pixels) and
+    average it over ``k`` x ``k`` blocks: the (C / k, C / k) output.
 
-    Returns float32 coverage in [0, 1] (one-pixel soft edge).
+    Returns float32 coverage in [0, 1] (one-pixel soft edge), block-averaged: the same bits as
+    :func:`_restroke_full`, computed on boxes around the ink (its distance transforms are exact
+    integer chamfer sums, the same on a crop that holds every pixel they reach).
     """
+    C = canvas_mask.shape[0]
+    # the ink's box and 2 px of paper around it (the 5 x 5 mask's longest step)
+    x0, y0, x1, y1 = _box(canvas_mask)
+    x0, y0, x1, y1 = max(0, x0 - 2), max(0, y0 - 2), min(C, x1 + 2), min(C, y1 + 2)
+    dt = cv2.distanceTransform(canvas_mask[y0:y1, x0:x1].view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
+    ridge, _ = medial_ridge(dt)
+    # Coverage falls from 1 to 0 over one canvas pixel at ``radius`` from the ridge (which is
+    # itself one to two pixels thick, hence the calibrated offset). It is measured on the
+    # ridge's box and as far around it as the pen reaches (further on, the chamfer distance,
+    # at least the larger of |dx| and |dy|, exceeds the pen), in whole k x k blocks.
+    reach = radius + _RIDGE_OFFSET
+    m = int(np.ceil(reach)) + 1
+    rx0, ry0, rx1, ry1 = _box(ridge)
+    bx0, by0 = max(0, x0 + rx0 - m) // k * k, max(0, y0 + ry0 - m) // k * k
+    bx1, by1 = -(-min(C, x0 + rx1 + m) // k) * k, -(-min(C, y0 + ry1 + m) // k) * k
+    near = np.ones((by1 - by0, bx1 - bx0), dtype=np.uint8)  # 0 on the ridge
+    near[y0 + ry0 - by0 : y0 + ry1 - by0, x0 + rx0 - bx0 : x0 + rx1 - bx0] = ~ridge[ry0:ry1, rx0:rx1]
+    dist = cv2.distanceTransform(near, cv2.DIST_L2, cv2.DIST_MASK_5)
+    out = np.zeros((C // k, C // k), dtype=np.float32)
+    out[by0 // k : by1 // k, bx0 // k : bx1 // k] = _block_mean(np.clip(reach - dist, 0.0, 1.0), k)
+    return out
+
+
+def _block_mean(a: np.ndarray, k: int) -> np.ndarray:
+    """Means of ``a``'s k x k blocks (float32), ``a.reshape(h/k, k, w/k, k).mean(axis=(1, 3))`` bit for
+    bit: for k = 4 in NumPy's own order (each block row summed left to right, the four row
+    sums added top to bottom), without its reduction machinery (~4x faster)."""
+    h, w = a.shape
+    r = a.reshape(h // k, k, w // k, k)
+    if k != 4:
+        return r.mean(axis=(1, 3))
+    rows = [r[:, i, :, 0] + r[:, i, :, 1] + r[:, i, :, 2] + r[:, i, :, 3] for i in range(4)]
+    return (rows[0] + rows[1] + rows[2] + rows[3]) * np.float32(1.0 / 16.0)
+
+
+def _restroke_full(canvas_mask: np.ndarray, radius: float, k: int) -> np.ndarray:
+    """:func:`_restroke` on the whole canvas (the reference its crops are tested against)."""
     dt = cv2.distanceTransform(canvas_mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
     ridge, _ = medial_ridge(dt)
     dist = cv2.distanceTransform((~ridge).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
-    # Coverage falls from 1 to 0 over one canvas pixel at ``radius`` from the ridge (which is
-    # itself one to two pixels thick, hence the calibrated offset).
-    return np.clip(radius + _RIDGE_OFFSET - dist, 0.0, 1.0).astype(np.float32)
+    canvas = np.clip(radius + _RIDGE_OFFSET - dist, 0.0, 1.0).astype(np.float32)
+    return canvas.reshape(canvas.shape[0] // k, k, canvas.shape[1] // k, k).mean(axis=(1, 3))
 
 
 def render(
@@ -167,14 +207,13 @@ def render(
     cx, cy = 0.5 * (px0 + px1), 0.5 * (py0 + py1)
     k = s.supersample
     if s.stroke_width_px is None:
-        canvas = np.clip(_canvas(ink, s, scale, cx, cy, thin_guard=False), 0.0, 1.0)
+        out = _block_mean(np.clip(_canvas(ink, s, scale, cx, cy, thin_guard=False), 0.0, 1.0), k)
     else:
         warped = _canvas(ink, s, scale, cx, cy, thin_guard=True)
         cmask = warped > ink.threshold / ink.level
         if not cmask.any():
             raise BlankImageError(f"image {name} holds no ink at the network's resolution")
-        canvas = _restroke(cmask, 0.5 * s.stroke_width_px * k)
-    out = canvas.reshape(s.size, k, s.size, k).mean(axis=(1, 3))
+        out = _restroke(cmask, 0.5 * s.stroke_width_px * k, k)
     if not s.antialias:
         out = (out >= 0.5).astype(np.float32)
     if s.blur_sigma_px > 0:

@@ -10,6 +10,7 @@ path's box, and the points a pen drew along (:func:`medial_axis_points`, on a ne
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -57,13 +58,20 @@ class Ink:
         out = Ink(self.ink, self.level, self.threshold, self.labels, keep_lut, self.polarity, region=region)
         h, w = self.labels.shape
         keep = out.keep(0, h, 0, w)
-        cols, rows = np.flatnonzero(keep.any(axis=0)), np.flatnonzero(keep.any(axis=1))
-        x0, y0, x1, y1 = int(cols[0]), int(rows[0]), int(cols[-1] + 1), int(rows[-1] + 1)
+        x0, y0, x1, y1 = _box(keep)
         out.bbox = (x0, y0, x1, y1)
         out.area = int(np.count_nonzero(keep[y0:y1, x0:x1]))
         out.width, (rx0, ry0, rx1, ry1) = _medial(keep[y0:y1, x0:x1])
         out.axis_box = (x0 + rx0, y0 + ry0, x0 + rx1, y0 + ry1)
         return out
+
+
+def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """(x0, y0, x1, y1), exclusive ends, of the True pixels of a bool (h, w) array (at least one)."""
+    x, y, bw, bh = cv2.boundingRect(mask.view(np.uint8))
+    if bw == 0:
+        raise ValueError("no ink to box")
+    return x, y, x + bw, y + bh
 
 
 def _odd(n: float) -> int:
@@ -96,9 +104,33 @@ def _median_background(small: np.ndarray, exclude: np.ndarray | None = None, fra
     k = min(_odd(frac * max(small.shape)), 255)
     u8 = cv2.convertScaleAbs(small, alpha=255.0)
     if exclude is not None:
-        yy, xx = np.indices(small.shape)
-        u8[exclude] = np.where((yy + xx) % 2 == 0, 0, 255).astype(np.uint8)[exclude]
-    return cv2.medianBlur(u8, k).astype(np.float32) * np.float32(1.0 / 255.0)
+        u8[exclude] = _checkerboard(small.shape)[exclude]
+    return _median_blur(u8, k).astype(np.float32) * np.float32(1.0 / 255.0)
+
+
+@functools.lru_cache(maxsize=8)
+def _checkerboard(shape: tuple[int, int]) -> np.ndarray:
+    """uint8 (h, w): 0 where row + column is even, else 255 (read-only, cached per shape)."""
+    yy, xx = np.indices(shape)
+    board = np.where((yy + xx) % 2 == 0, 0, 255).astype(np.uint8)
+    board.flags.writeable = False
+    return board
+
+
+def _median_blur(u8: np.ndarray, k: int) -> np.ndarray:
+    """``cv2.medianBlur(u8, k)`` bit for bit, skipping the filter where it is known in advance.
+
+    The median of a window in which one level fills more than half of the pixels is that level.
+    Clean pages (a scan, a drawn or synthetic digit, MNIST) have one paper level that does so
+    in every window: counting it per window (a box filter over the same replicated border as
+    the median's) is several times cheaper than the median itself. Otherwise the filter runs.
+    """
+    level = int(np.argmax(cv2.calcHist([u8], [0], None, [256], [0, 256])))
+    same = cv2.compare(u8, level, cv2.CMP_EQ)
+    count = cv2.boxFilter(same, cv2.CV_32S, (k, k), normalize=False, borderType=cv2.BORDER_REPLICATE)
+    if int(count.min()) > 255 * (k * k // 2):  # ``same`` is 255 on the level: > half of k * k pixels
+        return np.full_like(u8, level)
+    return cv2.medianBlur(u8, k)
 
 
 def medial_ridge(dt: np.ndarray, tol: float = 0.5, prune: float = 0.4) -> tuple[np.ndarray, float]:
@@ -107,13 +139,26 @@ def medial_ridge(dt: np.ndarray, tol: float = 0.5, prune: float = 0.4) -> tuple[
     Returns the ridge mask and the median distance on it (about half the stroke width + 0.5).
     Ridge pixels closer to the edge than ``prune`` times that median (noise spurs) are dropped.
     """
-    mx = cv2.dilate(dt, np.ones((3, 3), np.uint8))
-    ridge = (dt > 0) & (dt >= mx - tol)
+    mx = cv2.dilate(dt, _SQUARE3)
+    mx -= tol
+    ridge = (dt > 0) & (dt >= mx)
     vals = dt[ridge]
     if vals.size == 0:
         return ridge, 0.0
-    med = float(np.median(vals))
+    med = _median(vals)
     return ridge & (dt >= prune * med), med
+
+
+_SQUARE3 = np.ones((3, 3), np.uint8)
+
+
+def _median(v: np.ndarray) -> float:
+    """``float(np.median(v))`` of a 1-D float32 array, bit for bit (its partition alone: ~4x faster)."""
+    h = v.size // 2
+    if v.size % 2:
+        return float(np.partition(v, h)[h])
+    p = np.partition(v, (h - 1, h))
+    return float(p[h - 1] + p[h]) * 0.5  # the float32 sum, halved: np.median's mean of the two
 
 
 def medial_axis_points(
@@ -188,7 +233,8 @@ def stroke_width(mask: np.ndarray) -> float:
 def _mask_ridge(mask: np.ndarray) -> tuple[np.ndarray, float]:
     """:func:`medial_ridge` of the distance transform of binary ``mask`` (zero-padded, so ink at the
     border ends there): the ridge mask, same shape as ``mask``, and its median distance."""
-    dt = cv2.distanceTransform(np.pad(mask, 1).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
+    padded = cv2.copyMakeBorder(mask.view(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    dt = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_5)
     ridge, med = medial_ridge(dt)
     return ridge[1:-1, 1:-1], med
 
@@ -196,8 +242,8 @@ def _mask_ridge(mask: np.ndarray) -> tuple[np.ndarray, float]:
 def _medial(mask: np.ndarray) -> tuple[float, tuple[float, float, float, float]]:
     """Stroke width and the box (x0, y0, x1, y1) of the medial axis' pixel centres of ``mask``."""
     ridge, med = _mask_ridge(mask)
-    cols, rows = np.flatnonzero(ridge.any(axis=0)), np.flatnonzero(ridge.any(axis=1))
-    box = (float(cols[0]) + 0.5, float(rows[0]) + 0.5, float(cols[-1]) + 0.5, float(rows[-1]) + 0.5)
+    x0, y0, x1, y1 = _box(ridge)
+    box = (x0 + 0.5, y0 + 0.5, x1 - 0.5, y1 - 0.5)
     return _width_from_dt(med), box
 
 
@@ -248,9 +294,8 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
         raise BlankImageError(f"image {name} holds no ink")
     areas = np.bincount(labels[mask.view(bool)], minlength=n)[1:]  # the ink's labels only: 5x faster, same counts
     biggest = 1 + int(np.argmax(areas))
-    big = labels == biggest
-    cols, rows = np.flatnonzero(big.any(axis=0)), np.flatnonzero(big.any(axis=1))
-    bw, bh = int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)
+    bx0, by0, bx1, by1 = _box(labels == biggest)
+    bw, bh = bx1 - bx0, by1 - by0
     if max(bw, bh) < max(3.0, 0.02 * max(h, w)):
         raise BlankImageError(f"image {name} holds only specks of ink (largest {bw} x {bh} px of {w} x {h}), no digit")
     kept = areas >= max(2.0, s.speck_fraction * float(areas[biggest - 1]))

@@ -1,0 +1,67 @@
+"""Preprocessing's faster steps against the plain computations they replace: the same bits."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from handwriting import images as I, ink as K
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(7)
+
+
+def strokes(rng: np.random.Generator, size: int, n: int, margin: int) -> np.ndarray:
+    """A bool (size, size) mask of ``n`` random thick polylines (some run off the edge)."""
+    img = np.zeros((size, size), np.uint8)
+    for _ in range(n):
+        pts = rng.uniform(-margin, size + margin, (int(rng.integers(2, 6)), 2)).astype(np.int32)
+        cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, 1, thickness=int(rng.integers(1, 12)))
+    return img.astype(bool)
+
+
+def test_median_is_numpys(rng):
+    for n in [1, 2, 3, 4, 5, 100, 101, 999, 1000]:
+        for v in (rng.random(n, dtype=np.float32) * 7, (rng.integers(0, 9, n) * 1.4).astype(np.float32)):
+            assert K._median(v) == float(np.median(v)), n
+
+
+def test_median_blur_is_opencvs(rng):
+    """Clean pages (one level fills every window: the filter is skipped) and noisy ones."""
+    skipped = 0
+    for trial in range(60):
+        h, w = (int(v) for v in rng.integers(8, 97, 2))
+        k = K._odd(rng.uniform(0.3, 0.9) * max(h, w))
+        page = np.full((h, w), int(rng.integers(0, 256)), np.uint8)
+        ink = strokes(rng, max(h, w), int(rng.integers(1, 4)), 0)[:h, :w]
+        page[ink] = rng.integers(0, 256, int(ink.sum()))
+        if trial % 3 == 0:  # texture: no level holds a majority
+            page = np.clip(page + rng.normal(0, 3, (h, w)), 0, 255).astype(np.uint8)
+        ref = cv2.medianBlur(page, k)
+        skipped += bool(np.all(ref == ref.flat[0])) and trial % 3 != 0
+        np.testing.assert_array_equal(K._median_blur(page, k), ref)
+    assert skipped > 10  # the short cut was taken
+
+
+@pytest.mark.parametrize("k", [4, 2, 3])
+def test_block_mean_is_numpys(rng, k):
+    for n in (10, 40):
+        a = np.clip(np.float32(4.3) - rng.random((n * k, n * k), dtype=np.float32) * 6, 0, 1)
+        a[rng.random(a.shape) < 0.3] = 0
+        ref = a.reshape(n, k, n, k).mean(axis=(1, 3))
+        out = I._block_mean(a, k)
+        assert out.dtype == ref.dtype
+        np.testing.assert_array_equal(out, ref)
+
+
+@pytest.mark.parametrize("radius", [4.0, 1.5, 6.0])
+def test_restroke_on_the_ink_is_restroke_of_the_canvas(rng, radius):
+    """Strokes anywhere on the canvas (at its edges too), thin and thick, one or several."""
+    for trial in range(25):
+        mask = strokes(rng, 160, 1 + trial % 3, 20 if trial % 2 else 0)
+        if not mask.any():
+            continue
+        np.testing.assert_array_equal(I._restroke(mask, radius, 4), I._restroke_full(mask, radius, 4))
