@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.linalg import _umath_linalg
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import SnoptSolver
@@ -37,6 +38,12 @@ from robots.registry import RobotSpec
 from robots.scene import Scene, build_scene
 
 __all__ = ["IKSettings", "JointPath", "JointPathSolver"]
+
+# The Newton step's 6 x 6 solve: np.linalg.solve's own gufunc (LAPACK gesv) without its Python
+# checks (the same floats; J J^T + lambda^2 I is positive definite, never singular), and the
+# ufunc reduction behind ndarray.max.
+_solve1 = _umath_linalg.solve1
+_max_reduce = np.maximum.reduce
 
 
 @dataclass(frozen=True)
@@ -231,12 +238,12 @@ class JointPathSolver:
         plant, ctx, tip, p_T, world = self.plant, self._ctx, self._tip, self._p_T, self._world
         for _ in range(max_iter + 1):
             e = target - self._fk2(q)  # sets q in the context
-            if -tol < e.min() and e.max() < tol:
+            if _max_reduce(np.abs(e)) < tol:  # every |e_i| < tol (False for nan, like e.min(), e.max())
                 return q, e, True
             if _ == max_iter:
                 break
             J = plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kQDot, tip, p_T, world, world)
-            q = np.minimum(np.maximum(q + J.T @ np.linalg.solve(J @ J.T + lam2, e), self._lo), self._hi)
+            q = np.minimum(np.maximum(q + J.T @ _solve1(J @ J.T + lam2, e, signature="dd->d"), self._lo), self._hi)
         return q, e, False
 
     def _snopt_solve(self, target: np.ndarray, q_ref: np.ndarray) -> tuple[np.ndarray, bool]:

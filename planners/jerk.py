@@ -51,6 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from planners._np import clip
 from planners.path_speeds import trapezoid
 
 __all__ = [
@@ -143,8 +144,8 @@ def _law_at(
     """A constant-acceleration law held at rest outside ``[0, T]``, at times ``x``: s - s0, sd,
     sdd and the integral of s - s0 from 0 (each (len(x),))."""
     T = t[-1]
-    i = np.clip(np.searchsorted(t, x, side="right") - 1, 0, len(sdd) - 1)
-    tau = np.clip(x, 0.0, T) - t[i]
+    i = clip(np.searchsorted(t, x, side="right") - 1, 0, len(sdd) - 1)
+    tau = clip(x, 0.0, T) - t[i]
     a = sdd[i]
     r = s[i] - s[0]
     pos = r + tau * (sd[i] + 0.5 * a * tau)

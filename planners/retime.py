@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from planners._np import clip
 from planners.errors import InvalidPathError, LimitsError
 from planners.ik import JointPath
 from planners.jerk import (
@@ -325,7 +326,7 @@ def _jerk_check(
     n = max(int(math.ceil(piece.duration * rate_hz)) + 1, 2)
     tl = np.r_[np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(piece.path.x)]
     s, sd, sdd, sddd = piece.law(tl)
-    i_left = np.clip(np.searchsorted(piece.t, tl, side="left") - 1, 0, len(piece.sdd) - 1)
+    i_left = clip(np.searchsorted(piece.t, tl, side="left") - 1, 0, len(piece.sdd) - 1)
     sddd_left = piece.sddd[i_left] if piece.sddd is not None else np.zeros(len(tl))
     path = piece.path
     d1, d2 = path(s, 1), path(s, 2)

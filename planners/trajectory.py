@@ -34,6 +34,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from common.files import atomic_write_text
+from planners._np import clip
 from planners.errors import SampleRateError, TrajectoryFileError
 from robots.registry import RobotSpec
 
@@ -103,19 +104,20 @@ class TimedPiece:
 
     def time_at(self, s_query: np.ndarray) -> np.ndarray:
         """Local times (M,) at which the piece reaches path coordinates ``s_query`` (M,)."""
-        sq = np.clip(np.asarray(s_query, float), self.s[0], self.s[-1])
-        i = np.clip(np.searchsorted(self.s, sq, side="right") - 1, 0, len(self.sdd) - 1)
+        sq = clip(np.asarray(s_query, float), self.s[0], self.s[-1])
+        i = clip(np.searchsorted(self.s, sq, side="right") - 1, 0, len(self.sdd) - 1)
         d = sq - self.s[i]
         if self.sddd is not None:  # s(t) is monotone on each interval: safeguarded Newton, vectorised
             h = np.diff(self.t)[i]
             sd, sdd, sddd = self.sd[i], self.sdd[i], self.sddd[i]
+            half_sdd, half_sddd = 0.5 * sdd, 0.5 * sddd
             with np.errstate(divide="ignore", invalid="ignore"):  # start: the law without its jerk
                 den = sd + np.sqrt(np.maximum(sd * sd + 2.0 * sdd * d, 0.0))
-                tau = np.clip(np.where(den > 0, 2.0 * d / den, 0.5 * h), 0.0, h)
+                tau = clip(np.where(den > 0, 2.0 * d / den, 0.5 * h), 0.0, h)
             tol = 1e-14 * (np.abs(np.diff(self.s))[i] + 1e-300)
 
             def cubic(x, k=slice(None)):
-                return x * (sd[k] + x * (0.5 * sdd[k] + x * sddd[k] / 6.0)) - d[k]
+                return x * (sd[k] + x * (half_sdd[k] + x * sddd[k] / 6.0)) - d[k]
 
             # At a knot (d = 0) and at the end of the law (at rest: a multiple root there, where
             # Newton would crawl) the answer is known.
@@ -123,14 +125,14 @@ class TimedPiece:
             tau[end] = h[end]
             end |= d <= 0.0
             tau[d <= 0.0] = 0.0
-            for _ in range(8):
-                f = cubic(tau)
-                if np.all(np.abs(f) <= tol):
-                    break
-                g = sd + tau * (sdd + 0.5 * sddd * tau)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    nt = tau - f / g
-                tau = np.where(np.isfinite(nt) & ~end, np.clip(nt, 0.0, h), tau)
+            moving = ~end
+            with np.errstate(divide="ignore", invalid="ignore"):
+                for _ in range(8):  # Newton steps, clipped to [0, h]
+                    f = cubic(tau)
+                    if (np.abs(f) <= tol).all():
+                        break
+                    nt = tau - f / (sd + tau * (sdd + half_sddd * tau))
+                    tau = np.where(np.isfinite(nt) & moving, clip(nt, 0.0, h), tau)
             left = np.flatnonzero((np.abs(cubic(tau)) > tol) & ~end)
             if len(left):  # the few Newton did not finish (near rest): bisection on those only
                 lo, hi = np.zeros(len(left)), h[left]
@@ -151,13 +153,13 @@ class TimedPiece:
 
     def law(self, tl: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The time law at local times ``tl`` (clipped to the piece): s, sd, sdd, sddd, each (len(tl),)."""
-        tl = np.clip(np.asarray(tl, float), 0.0, self.t[-1])
-        i = np.clip(np.searchsorted(self.t, tl, side="right") - 1, 0, len(self.sdd) - 1)
+        tl = clip(np.asarray(tl, float), 0.0, self.t[-1])
+        i = clip(np.searchsorted(self.t, tl, side="right") - 1, 0, len(self.sdd) - 1)
         tau = tl - self.t[i]
         a = self.sdd[i]
         j = np.zeros(len(tl)) if self.sddd is None else self.sddd[i]
         sd = np.maximum(self.sd[i] + tau * (a + 0.5 * j * tau), 0.0)
-        s = np.clip(self.s[i] + tau * (self.sd[i] + tau * (0.5 * a + j * tau / 6.0)), self.s[0], self.s[-1])
+        s = clip(self.s[i] + tau * (self.sd[i] + tau * (0.5 * a + j * tau / 6.0)), self.s[0], self.s[-1])
         return s, sd, a + j * tau, j
 
     def evaluate(self, tl: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -178,7 +180,7 @@ class TimedPiece:
         """Local times where the jerk may jump (s): the law's knots and the times the spline's
         breakpoints are passed, each just before and just after (1 ns)."""
         knots = np.r_[self.t, self.time_at(self.path.x)]
-        return np.clip(np.r_[knots - 1e-9, knots + 1e-9], 0.0, self.t[-1])
+        return clip(np.r_[knots - 1e-9, knots + 1e-9], 0.0, self.t[-1])
 
 
 class JointTrajectory:
@@ -230,7 +232,7 @@ class JointTrajectory:
         return self._t0.copy()
 
     def _piece_index(self, t: np.ndarray) -> np.ndarray:
-        return np.clip(np.searchsorted(self._t0, t, side="right") - 1, 0, max(len(self.pieces) - 1, 0))
+        return clip(np.searchsorted(self._t0, t, side="right") - 1, 0, max(len(self.pieces) - 1, 0))
 
     def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions, velocities, accelerations at times ``t`` (any shape -> (len, n) each)."""

@@ -1,0 +1,130 @@
+"""The speed rewrites of issue 13 give the same floats, bit for bit, as the code they replaced.
+
+Each reference below is the replaced code, verbatim; the tests run it beside the new code on
+the calls a real plan makes (every robot, random strokes) and compare the bytes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planners import trajectory
+from planners._np import clip
+from planners.ik import JointPathSolver
+from planners.trajectory import TimedPiece
+
+
+def _time_at_before(self: TimedPiece, s_query: np.ndarray) -> np.ndarray:
+    """TimedPiece.time_at before issue 13 (np.clip; np.all, np.errstate and 0.5 * sdd per round)."""
+    sq = np.clip(np.asarray(s_query, float), self.s[0], self.s[-1])
+    i = np.clip(np.searchsorted(self.s, sq, side="right") - 1, 0, len(self.sdd) - 1)
+    d = sq - self.s[i]
+    if self.sddd is not None:
+        h = np.diff(self.t)[i]
+        sd, sdd, sddd = self.sd[i], self.sdd[i], self.sddd[i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            den = sd + np.sqrt(np.maximum(sd * sd + 2.0 * sdd * d, 0.0))
+            tau = np.clip(np.where(den > 0, 2.0 * d / den, 0.5 * h), 0.0, h)
+        tol = 1e-14 * (np.abs(np.diff(self.s))[i] + 1e-300)
+
+        def cubic(x, k=slice(None)):
+            return x * (sd[k] + x * (0.5 * sdd[k] + x * sddd[k] / 6.0)) - d[k]
+
+        end = sq >= self.s[-1]
+        tau[end] = h[end]
+        end |= d <= 0.0
+        tau[d <= 0.0] = 0.0
+        for _ in range(8):
+            f = cubic(tau)
+            if np.all(np.abs(f) <= tol):
+                break
+            g = sd + tau * (sdd + 0.5 * sddd * tau)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                nt = tau - f / g
+            tau = np.where(np.isfinite(nt) & ~end, np.clip(nt, 0.0, h), tau)
+        left = np.flatnonzero((np.abs(cubic(tau)) > tol) & ~end)
+        if len(left):
+            lo, hi = np.zeros(len(left)), h[left]
+            mid = 0.5 * (lo + hi)
+            for _ in range(48):
+                f = cubic(mid, left)
+                if np.all(np.abs(f) <= tol[left]):
+                    break
+                lo, hi = np.where(f < 0, mid, lo), np.where(f < 0, hi, mid)
+                mid = 0.5 * (lo + hi)
+            tau[left] = mid
+        return self.t[i] + np.where(d > 0.0, tau, 0.0)
+    root = np.sqrt(np.maximum(self.sd[i] ** 2 + 2.0 * self.sdd[i] * d, 0.0))
+    den = self.sd[i] + root
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(den > 0, 2.0 * d / den, 0.0)
+    return self.t[i] + tau
+
+
+def _newton_before(self: JointPathSolver, q, target, max_iter):
+    """JointPathSolver._newton before issue 13 (np.linalg.solve; e.min() and e.max())."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    tol = self.settings.tol_m
+    for _ in range(max_iter + 1):
+        e = target - self._fk2(q)
+        if -tol < e.min() and e.max() < tol:
+            return q, e, True
+        if _ == max_iter:
+            break
+        J = self.plant.CalcJacobianTranslationalVelocity(
+            self._ctx, JacobianWrtVariable.kQDot, self._tip, self._p_T, self._world, self._world
+        )
+        q = np.minimum(np.maximum(q + J.T @ np.linalg.solve(J @ J.T + self._lam2, e), self._lo), self._hi)
+    return q, e, False
+
+
+def _same(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def test_time_at_same_floats_on_a_plans_calls(planner, make_random_plan, monkeypatch):
+    """Every time_at call of two plans (jerk-limited and jerk-free; the dense checks' laws, the
+    waypoint times, the final check's breakpoint times) against the replaced code."""
+    calls: list[tuple[TimedPiece, np.ndarray, np.ndarray]] = []
+    new = TimedPiece.time_at
+
+    def spy(self, s_query):
+        out = new(self, s_query)
+        calls.append((self, np.array(s_query, float), out))
+        return out
+
+    monkeypatch.setattr(trajectory.TimedPiece, "time_at", spy)
+    pen_plan = make_random_plan(planner, np.random.default_rng(13))
+    for jerk_limit in (True, False):
+        planner.plan_pen_plan(pen_plan, jerk_limit=jerk_limit)
+    assert len(calls) > 10
+    assert any(p.sddd is not None for p, _, _ in calls) and any(p.sddd is None for p, _, _ in calls)
+    for piece, sq, out in calls:
+        assert _same(out, _time_at_before(piece, sq))
+        dense = np.linspace(piece.s[0] - 1e-3, piece.s[-1] + 1e-3, 257)  # outside the piece too
+        assert _same(new(piece, dense), _time_at_before(piece, dense))
+
+
+def test_ik_newton_same_floats(planner, make_random_plan, monkeypatch):
+    """The joint path (every waypoint's joints and errors) with the replaced Newton step."""
+    pen_plan = make_random_plan(planner, np.random.default_rng(7))
+    now = planner.solver.solve(pen_plan)
+    monkeypatch.setattr(JointPathSolver, "_newton", _newton_before)
+    before = planner.solver.solve(pen_plan)
+    assert _same(now.q, before.q) and _same(now.tip_error_m, before.tip_error_m)
+    assert now.n_fallback == before.n_fallback
+
+
+@pytest.mark.parametrize("dtype", [float, np.int64])
+def test_clip_is_np_clip(dtype):
+    """planners._np.clip gives np.clip's numbers, signed zeros, nan and inf included."""
+    rng = np.random.default_rng(0)
+    if dtype is float:
+        a = np.r_[rng.normal(size=200), -0.0, 0.0, np.nan, np.inf, -np.inf]
+        lo, hi = 0.0, np.abs(rng.normal(size=len(a)))
+    else:
+        a, lo, hi = rng.integers(-20, 20, size=200), 0, 9
+    assert _same(clip(a, lo, hi), np.clip(a, lo, hi))
