@@ -2,6 +2,13 @@
 
     python bench/plan.py [--repeats 5] [--robots iiwa,panda,ur5e] [--height-mm 40] [--no-compare]
     python bench/plan.py --ab {local,smoothing,solver} [--repeats 3]
+    python bench/plan.py --baseline REV [--pairs 3] [--repeats 3]
+
+Issue 13's goal, printed per robot with PASS/FAIL: ik + retime of the shipped (jerk-limited)
+plan of one digit, the median over the digits 0-9 of each digit's median, at most 40 ms.
+``--baseline REV``: the same figure for REV's ``planners/`` (``git archive``; the rest of this
+tree) and for this tree, in fresh worker processes taken in turn ``--pairs`` times, with the
+ratio and a digest of every plan's joint samples (the same digest: the same plans).
 
 Jerk limit (the default plan) against TOPP-RA's jerk-free plan (``--no-jerk-limit``), side by
 side per robot: the planning time (ik + retime) of both, the duration ratio (jerk-limited /
@@ -23,14 +30,22 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
+import json
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+if os.environ.get("PLAN_BENCH_PLANNERS"):  # a --baseline worker: another tree's planners/ first
+    sys.path.insert(0, os.environ["PLAN_BENCH_PLANNERS"])
+GOAL_MS = 40.0
 
 import numpy as np  # noqa: E402
 
@@ -38,7 +53,7 @@ from handwriting.digits import digit_trajectory  # noqa: E402
 from planners.ik import IKSettings, JointPathSolver  # noqa: E402
 from planners.planner import Planner, PlannerSettings  # noqa: E402
 from planners.retime import RetimeSettings, retime  # noqa: E402
-from planners.trajectory import check_limits  # noqa: E402
+from planners.trajectory import check_limits, sample_times  # noqa: E402
 from robots.registry import get_robot, robot_names  # noqa: E402
 
 
@@ -229,6 +244,67 @@ def _print_snopt(planner: Planner, stroke: np.ndarray) -> None:
     )
 
 
+def _goal_line(name: str, per_digit_s: list[float]) -> str:
+    """Issue 13's planning goal: the median over the digits of each digit's median ik + retime."""
+    med = 1000 * statistics.median(per_digit_s)
+    verdict = "PASS" if med <= GOAL_MS else "FAIL"
+    return (
+        f"  GOAL {name}: ik+retime one digit, median over digits 0-9 {med:.1f} ms "
+        f"(worst digit {1000 * max(per_digit_s):.1f} ms); goal <= {GOAL_MS:g} ms: {verdict}"
+    )
+
+
+def _worker(name: str, digits: list[np.ndarray], repeats: int) -> dict:
+    """One tree's figures for ``--baseline``: per digit the median wall ik + retime and CPU of a
+    whole plan (s), and a digest of every plan's joint samples at 100 Hz."""
+    import planners
+
+    root = os.environ.get("PLAN_BENCH_PLANNERS")
+    if root and not planners.__file__.startswith(root):
+        raise SystemExit(f"bench/plan.py: the worker imported {planners.__file__}, not {root}'s planners")
+    planner = Planner(get_robot(name))
+    planner.plan([digits[0]])
+    wall, cpu = [], []
+    digest = hashlib.sha256()
+    for stroke in digits:
+        w, c = [], []
+        for _ in range(repeats):
+            c0 = time.process_time()
+            plan = planner.plan([stroke])
+            c.append(time.process_time() - c0)
+            w.append(plan.timings["ik"] + plan.timings["retime"])
+        wall.append(statistics.median(w))
+        cpu.append(statistics.median(c))
+        traj = plan.trajectory
+        digest.update(np.hstack(traj.sample(sample_times(traj.duration, 100.0))).tobytes())
+    return {"wall": wall, "cpu": cpu, "digest": digest.hexdigest()[:16]}
+
+
+def _baseline(rev: str, names: list[str], repeats: int, pairs: int) -> None:
+    """This tree against ``rev``'s planners/, fresh workers in turn (see the module docstring)."""
+    with tempfile.TemporaryDirectory(prefix="plan-baseline-") as old:
+        tar = subprocess.run(["git", "-C", str(REPO), "archive", rev, "planners"], check=True, capture_output=True)
+        subprocess.run(["tar", "-x", "-C", old], input=tar.stdout, check=True)
+        print(f"baseline {rev} planners/ against this tree; {pairs} pairs in turn, {repeats} repeats a digit")
+        for name in names:
+            runs: dict[str, list[dict]] = {"this tree": [], rev: []}
+            for _ in range(pairs):
+                for label, root in (("this tree", ""), (rev, old)):
+                    env = {**os.environ, "PLAN_BENCH_PLANNERS": root}
+                    cmd = [sys.executable, __file__, "--worker", "--robots", name, "--repeats", str(repeats)]
+                    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
+                    runs[label].append(json.loads(out.splitlines()[-1]))
+            med = {}
+            for label, rs in runs.items():
+                per_digit = [statistics.median(r["wall"][d] for r in rs) for d in range(len(rs[0]["wall"]))]
+                cpu = statistics.median(c for r in rs for c in r["cpu"])
+                med[label] = statistics.median(per_digit)
+                digests = sorted({r["digest"] for r in rs})
+                print(f"{name} {label}: CPU of a whole plan median {1000 * cpu:.1f} ms; digest {','.join(digests)}")
+                print(_goal_line(name, per_digit))
+            print(f"  {rev} / this tree: {med[rev] / med['this tree']:.2f}x (load average {os.getloadavg()[0]:.1f})")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -242,9 +318,18 @@ def main(argv: list[str] | None = None) -> int:
         "smoothing or the structured TOPP-RA solver (against the toppra library), run in turn",
     )
     ap.add_argument("--local-ab", action="store_const", const="local", dest="ab", help="the same as --ab local")
+    ap.add_argument("--baseline", metavar="REV", help="this tree against REV's planners/ (see above)")
+    ap.add_argument("--pairs", type=int, default=3, help="--baseline: worker pairs per robot")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     digits = [digit_trajectory(d, rng) for d in range(10)]
+    if args.worker:
+        print(json.dumps(_worker(args.robots, digits, args.repeats)))
+        return 0
+    if args.baseline:
+        _baseline(args.baseline, args.robots.split(","), args.repeats, args.pairs)
+        return 0
     if args.ab:
         _ab(args.ab, args.robots.split(","), digits, args.repeats)
         return 0
@@ -279,6 +364,12 @@ def main(argv: list[str] | None = None) -> int:
         )
         if compare:
             _print_compare(compare)
+        totals = times["total"]
+        print(
+            _goal_line(
+                name, [statistics.median(totals[i : i + args.repeats]) for i in range(0, len(totals), args.repeats)]
+            )
+        )
         print(
             f"  IK tip error (Drake FK): max {r[:, 6].max() * 1e3:.2e} mm, mean {r[:, 7].mean() * 1e3:.2e} mm; "
             f"pen axis max {np.degrees(r[:, 8].max()):.1e} deg; max joint step {r[:, 9].max():.4f} rad"
