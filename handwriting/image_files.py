@@ -379,8 +379,7 @@ def to_grey(dec: Decoded, settings: PreprocessSettings, work_size: int | None) -
         crop[:2, 2] = (x0, y0)
     if alpha is None:
         g, n = _halve(colour, work_size)
-        grey = g.astype(np.float32)
-        grey *= inv_full
+        grey = np.multiply(g, inv_full, dtype=np.float32)  # one pass: g converted exactly, then scaled
         if g.dtype != np.uint8 and g.dtype != np.uint16:
             np.clip(grey, 0.0, 1.0, out=grey)
     else:

@@ -2,9 +2,10 @@
 
 Running the shipped CIMEDNet (0.72 M parameters) needs a few small matrix products; importing
 torch to do them costs ~2 s, a hundred times the work. :mod:`handwriting.numpy_net` runs the
-same layers in NumPy (float64, so its outputs are at least as exact as torch's float32 ones: they agree to
-~1e-6 px after the roll-out, ``tests/handwriting/test_inference.py``) from a weights file that
-NumPy reads alone:
+same layers in NumPy from a weights file that NumPy reads alone. It computes in float64: its
+paths are the torch network's arithmetic run in float64 to 1e-10 px (4e-14 px measured), and
+differ from the shipped float32 torch run by exactly that run's own float32 rounding (median
+3.8e-6 px, max 1.8e-5 px over 600 digits; ``tests/handwriting/test_inference.py``):
 
 * :func:`export_weights` reads a model file (``.pt``, torch needed) and writes its weights as a
   ``.npz`` (the state dict's tensors under their names, plus one JSON string ``__meta__``: the

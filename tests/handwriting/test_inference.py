@@ -54,41 +54,63 @@ def test_shipped_npz_is_the_shipped_pt():
         assert meta[k] == d[k], k
 
 
-def test_shipped_model_equals_torch_in_float64(shipped, digits):
-    """The same arithmetic as torch run in float64: equal to float rounding."""
+@pytest.fixture(scope="module")
+def goal_digits():
+    """600 digits for the goal's figure: 300 of the paper's style and 300 human-style ones."""
+    from handwriting.datasets import make_dataset
+
+    a = make_dataset("s-mnist", per_digit=30, seed=41).images
+    b = make_dataset("human", per_digit=30, seed=42).images
+    return np.concatenate([a, b]).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def torch64_paths(shipped, goal_digits):
+    """The shipped network's arithmetic run by torch in float64: scaled outputs and paths per style."""
     m, t = shipped
     net64 = build_network(t.arch, **t.arch_kwargs).double()
     net64.load_state_dict(t.net.state_dict())
     net64.eval()
+    out = {}
     for style in m.styles:
-        k = m.style_index(style)
         with torch.no_grad():
-            ref = net64(torch.from_numpy(digits).double(), torch.full((len(digits),), k)).numpy()
-        out = m.predict_scaled(digits, style)
-        np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(
-            dmp.rollout(m.scaler.unscale(out)), dmp.rollout(t.scaler.unscale(ref)), rtol=0, atol=1e-9
-        )
+            code = torch.full((len(goal_digits),), m.style_index(style))
+            ref = net64(torch.from_numpy(goal_digits).double(), code).numpy()
+        out[style] = ref, dmp.rollout(t.scaler.unscale(ref)).reshape(len(goal_digits), -1, 2)
+    return out
 
 
-def test_shipped_model_equals_torch_float32_to_its_rounding(shipped, digits):
-    """Against the shipped torch model (float32): the paths agree to torch's own float32 error.
+def test_shipped_model_equals_torch_in_float64(shipped, goal_digits, torch64_paths):
+    """Issue 13's "outputs equal to 1e-5 px", on 600 digits in both styles: the NumPy paths are
+    the torch network's arithmetic (float64) to 1e-10 px (measured 4e-14 px)."""
+    m, _ = shipped
+    for style in m.styles:
+        ref, paths = torch64_paths[style]
+        np.testing.assert_allclose(m.predict_scaled(goal_digits, style), ref, rtol=0, atol=1e-12)
+        err = np.abs(m.predict_trajectories(goal_digits, style) - paths).max()
+        assert err < 1e-10, (style, err)
 
-    Measured over 600 s-MNIST and human digits: median 3.7e-6 px, max 2.1e-5 px in the human
-    style (float32 torch against float64 torch differs by the same amounts)."""
+
+def test_shipped_model_equals_torch_float32_to_its_rounding(shipped, goal_digits, torch64_paths):
+    """Against the shipped torch model run in float32, the paths differ by exactly float32 torch's
+    own rounding (its distance from float64 torch, to 1e-10 px): median 3.8e-6 px, 99th percentile
+    8.7e-6 px, max 1.8e-5 px over these 600 digits (4 of 1,200 paths over 1e-5 px). Only an
+    implementation that repeats torch's float32 sums in torch's order could come closer."""
     m, t = shipped
     for style in m.styles:
-        a, b = m.predict_trajectories(digits, style), t.predict_trajectories(digits, style)
-        assert a.shape == b.shape == (len(digits), 301, 2)
-        err = np.abs(a - b).max(axis=(1, 2))
-        assert np.median(err) < 1e-5, (style, np.median(err))
-        assert err.max() < 5e-5, (style, err.max())
+        a, b = m.predict_trajectories(goal_digits, style), t.predict_trajectories(goal_digits, style)
+        assert a.shape == b.shape == (len(goal_digits), 301, 2)
+        gap = np.abs(a - b).max(axis=(1, 2))
+        own = np.abs(torch64_paths[style][1] - b).max(axis=(1, 2))
+        np.testing.assert_allclose(gap, own, rtol=0, atol=1e-10)
+        assert np.median(gap) < 5e-6 and np.quantile(gap, 0.99) < 1e-5 and gap.max() < 3e-5, style
         # the DMP weights run to ~2e4: their float32 rounding is ~1e-2, the paths' ~1e-5 px
-        ref = t.predict_dmp(digits, style)
-        np.testing.assert_allclose(m.predict_dmp(digits, style), ref, rtol=0, atol=2e-6 * np.abs(ref).max())
+        ref = t.predict_dmp(goal_digits, style)
+        np.testing.assert_allclose(m.predict_dmp(goal_digits, style), ref, rtol=0, atol=2e-6 * np.abs(ref).max())
     # one image, the default style
-    np.testing.assert_allclose(m.predict_trajectories(digits[0]), t.predict_trajectories(digits[0]), rtol=0, atol=5e-5)
-    assert m.predict_dmp(digits[0]).shape == (55,)
+    x = goal_digits[0]
+    np.testing.assert_allclose(m.predict_trajectories(x), t.predict_trajectories(x), rtol=0, atol=3e-5)
+    assert m.predict_dmp(x).shape == (55,)
 
 
 @pytest.mark.parametrize(
