@@ -275,14 +275,16 @@ class JointPathSolver:
         normal: np.ndarray,
         index: int,
         max_step: float | None = None,
+        target: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, bool]:
-        """Joints for one waypoint; returns (q, residual (6,) of tip and top by Drake FK, fallback used)."""
+        """Joints for one waypoint; returns (q, residual (6,) of tip and top by Drake FK, fallback used).
+        ``target``: the tip and top targets (6,) of ``p`` if already at hand (:meth:`_targets`)."""
         s = self.settings
         max_step = s.max_step_rad if max_step is None else max_step
-        target = self._targets(p, normal)
+        target = self._targets(p, normal) if target is None else target
         if s.method == "tracker":
             q, e, ok = self._newton(guess, target, s.max_iter)
-            if ok and np.abs(q - q_prev).max() <= max_step:
+            if ok and _max_reduce(np.abs(q - q_prev)) <= max_step:
                 return q, e, False
         q_sn, success = self._snopt_solve(target, q_prev)
         q, e, ok = self._newton(np.clip(q_sn, self._lo, self._hi), target, s.max_iter)
@@ -343,11 +345,12 @@ class JointPathSolver:
         prev_points = np.vstack([self.tip_positions(q0), plan.points[:-1]])
         max_steps = (s.max_step_rad + s.step_rad_per_m * np.linalg.norm(plan.points - prev_points, axis=1)).tolist()
         lo, hi = self._lo, self._hi
+        targets = np.concatenate([plan.points, plan.points + self._L * normal], axis=1)  # rows: _targets
         for k in range(K):
             # Linear extrapolation along a piece; restart from the last solution at breaks.
             guess = q_prev + (q_prev - q_prev2) if (k >= 2 and (k - 1) not in breaks) else q_prev
             guess = np.minimum(np.maximum(guess, lo), hi)
-            q, e, fb = self._solve_one(plan.points[k], guess, q_prev, normal, k, max_steps[k])
+            q, e, fb = self._solve_one(plan.points[k], guess, q_prev, normal, k, max_steps[k], targets[k])
             Q[k] = q
             resid[k] = e
             n_fb += fb

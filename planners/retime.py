@@ -339,12 +339,18 @@ def _jerk_check(
     centre = 3.0 * d2 * (sd * sdd)[:, None]
     sd3 = (sd**3)[:, None]
     # The four one-sided jerks (q''' side x sddd side), each as its path-shape part
-    # q''' sd^3 + 3 q'' sd sdd and its time-law part q' sddd.
-    parts = [(d3 * sd3 + centre, d1 * jj[:, None]) for d3 in d3_sides for jj in (sddd, sddd_left)]
-    r4 = np.stack([np.abs(sh + lp) for sh, lp in parts]) / j_max  # (4, len(tl), n)
+    # q''' sd^3 + 3 q'' sd sdd and its time-law part q' sddd: r4[2 a + b] of shapes[a], laws[b].
+    shapes = [d3 * sd3 + centre for d3 in d3_sides]
+    laws = [d1 * jj[:, None] for jj in (sddd, sddd_left)]
+    r4 = np.empty((4, *d1.shape))  # (4, len(tl), n)
+    for m in range(4):
+        np.add(shapes[m // 2], laws[m % 2], out=r4[m])
+    np.abs(r4, out=r4)
+    r4 /= j_max
     rj_all = r4.max(axis=0)
     k = np.unravel_index(int(np.argmax(rj_all)), rj_all.shape)
-    shape, law_part = parts[int(np.argmax(r4[(slice(None), *k)]))]  # the first side with the largest jerk
+    m = int(np.argmax(r4[(slice(None), *k)]))  # the first side with the largest jerk
+    shape, law_part = shapes[m // 2], laws[m % 2]
     rj = rj_all.max(axis=1)
     stretch = np.maximum(np.maximum(rv / target, np.sqrt(ra / target)), np.cbrt(rj / target))
     return _Check(

@@ -132,7 +132,10 @@ class TimedPiece:
                     if (np.abs(f) <= tol).all():
                         break
                     nt = tau - f / (sd + tau * (sdd + half_sddd * tau))
-                    tau = np.where(np.isfinite(nt) & moving, clip(nt, 0.0, h), tau)
+                    nt = np.where(np.isfinite(nt) & moving, clip(nt, 0.0, h), tau)
+                    if nt.tobytes() == tau.tobytes():
+                        break  # a fixed point of the step: the rounds left would change nothing
+                    tau = nt
             left = np.flatnonzero((np.abs(cubic(tau)) > tol) & ~end)
             if len(left):  # the few Newton did not finish (near rest): bisection on those only
                 lo, hi = np.zeros(len(left)), h[left]
