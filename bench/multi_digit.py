@@ -11,6 +11,10 @@ planning time per digit, and its ratio to the single digit's. The digits are wri
 count writes digits of the same size and the same path length per digit: linear growth means a
 constant time per digit). With ``--simulate`` the simulation time and its real-time rate too.
 
+Issue 13's goal, printed with PASS/FAIL for every count n > 1 (the counts must include 1): the
+extra planning (ik + retime) per extra digit, ``(planning(n) - planning(1)) / (n - 1)``, at
+most 20 ms.
+
 (Not ``bench/numbers.py``: a script's folder comes first on Python's import path, and a
 ``numbers.py`` there would stand in for the standard library's ``numbers`` module in every
 bench script.)
@@ -36,6 +40,7 @@ from examples.make_examples import number_page  # noqa: E402
 from handwriting.pipeline import Pipeline, RunConfig, run  # noqa: E402
 
 DIGITS = (2, 0, 2, 6, 1, 9, 8, 4, 5, 3, 7, 0)
+EXTRA_GOAL_MS = 20.0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     pipe = Pipeline(args.robot, simulate=args.simulate)
     print(f"setup {time.perf_counter() - t0:.2f} s")
     base = None
+    planning: dict[int, float] = {}
     print(
         f"{'digits':>6s} {'preprocess':>10s} {'predict':>8s} {'ik':>8s} {'retime':>8s} {'planning':>9s} "
         f"{'per digit':>9s} {'ratio':>6s} {'waypoints':>9s} {'motion':>7s}"
@@ -86,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                 for k in ("preprocess", "predict", "ik", "retime", "simulate")
             }
             plan = statistics.median(r["timing_s"]["ik"] + r["timing_s"]["retime"] for r in reps)
+            planning[n] = plan
             per = plan / n
             base = per if base is None else base
             line = (
@@ -97,6 +104,16 @@ def main(argv: list[str] | None = None) -> int:
                 rtr = statistics.median(r["simulation"]["real_time_rate"] for r in reps)
                 line += f" {med['simulate'] * 1e3:8.0f} {rtr:6.1f}"
             print(line)
+    for n in (n for n in counts if n > 1):
+        if 1 not in planning:
+            print("GOAL extra planning per digit: needs the count 1 in --digits")
+            break
+        extra = 1000 * (planning[n] - planning[1]) / (n - 1)
+        verdict = "PASS" if extra <= EXTRA_GOAL_MS else "FAIL"
+        print(
+            f"GOAL {args.robot} {n} digits: extra planning (ik+retime) per extra digit {extra:.1f} ms; "
+            f"goal <= {EXTRA_GOAL_MS:g} ms: {verdict}"
+        )
     a, b, c = os.getloadavg()
     print(f"load average {a:.2f} {b:.2f} {c:.2f}")
     return 0
