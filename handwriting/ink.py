@@ -277,7 +277,8 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
     if not is_light:
         paper = 1.0 - paper
     bg = cv2.resize(paper, (w, h), interpolation=cv2.INTER_LINEAR) if paper.shape != gs.shape else paper
-    ink = cv2.subtract(gs, bg) if is_light else cv2.subtract(bg, gs)
+    # (written over ``bg``, a fresh array: an image-sized block fewer to allocate)
+    ink = cv2.subtract(gs, bg, dst=bg) if is_light else cv2.subtract(bg, gs, dst=bg)
     cv2.threshold(ink, 0.0, 0.0, cv2.THRESH_TOZERO, dst=ink)
     level = float(ink.max())
     if level < s.min_contrast:
@@ -287,7 +288,7 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
     u8 = cv2.convertScaleAbs(ink, alpha=255.0 / level)
     otsu, _ = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
     t8 = int(np.clip(otsu, 0.3 * 255, 0.6 * 255))
-    _, mask = cv2.threshold(u8, t8, 1, cv2.THRESH_BINARY)
+    _, mask = cv2.threshold(u8, t8, 1, cv2.THRESH_BINARY, dst=u8)
 
     # (connectedComponents + bincount is several times faster than ...WithStats here)
     n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
