@@ -5,18 +5,28 @@
 
 * ``ideal``: :class:`~pydrake.systems.controllers.InverseDynamicsController` on the plant's exact
   model with reference acceleration (the project's first controller, kept for comparison).
-* ``impedance`` (Panda, libfranka): ``PidController`` (joint stiffness and damping, N m/rad,
+* ``impedance`` (Panda, libfranka): a joint PD (joint stiffness and damping, N m/rad,
   N m s/rad) + ``InverseDynamics`` of the nominal model (gravity, Coriolis and ``M0(q) a_d``),
   summed by an ``Adder``; every physics step (1 kHz, the interface's rate).
-* ``position`` (iiwa FRI, UR5e servoj): ``InverseDynamicsController`` on the nominal model
-  without reference acceleration, fed with a staircase of the streamed positions and their
-  backward differences (what Drake's ``ZeroOrderHold`` + ``StateInterpolatorWithDiscreteDerivative``
-  give at the command rate, precomputed as one ``TrajectorySource`` so the diagram has no extra
-  events), plus an optional feed-forward torque held over each command period.
+* ``position`` (iiwa FRI, UR5e servoj): inverse dynamics on the nominal model of a PD's
+  acceleration (``InverseDynamicsController`` without reference acceleration), fed with a
+  staircase of the streamed positions and their backward differences (what Drake's
+  ``ZeroOrderHold`` + ``StateInterpolatorWithDiscreteDerivative`` give at the command rate,
+  precomputed as one ``TrajectorySource`` so the diagram has no extra events), plus an optional
+  feed-forward torque held over each command period.
+
+The PD without integral action (every controller but a position interface with ``ki > 0``) is
+built from ``MatrixGain`` and ``Adder`` (:func:`_add_pd`): the same arithmetic as Drake's
+``PidController`` with ``ki = 0``, bit for bit, without the integrator's continuous state, whose
+integration (Runge-Kutta 3 between the 1 ms steps) cost about a third of the simulation's CPU.
+``pid_systems=True`` builds Drake's ``PidController`` / ``InverseDynamicsController`` instead
+(the reference the tests compare with).
 
 Every controller's torque goes through a ``Saturation`` at the drive's effort limit before the
-plant; :class:`CoulombFriction` (one vectorised ``LeafSystem``) feeds the drives' Coulomb friction
-into the plant's applied generalized force. Only built-in systems and one NumPy call per step.
+plant. The drives' Coulomb friction (:class:`CoulombFriction`'s law) enters the plant's applied
+generalized force: as a ``LeafSystem`` (``add_drive(friction_system=True)``), or computed by the
+simulator's per-step monitor and fixed on the port (:mod:`robots.simulate`; the same NumPy
+arithmetic, one Python call per step fewer).
 """
 
 from __future__ import annotations
@@ -27,7 +37,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.controllers import InverseDynamics, InverseDynamicsController, PidController
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import Adder, Saturation, TrajectorySource
+from pydrake.systems.primitives import Adder, MatrixGain, Saturation, SparseMatrixGain, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from robots.control_params import DriveSpec, InterfaceSpec
@@ -54,16 +64,29 @@ class CoulombFriction(LeafSystem):
         # tau = a tanh((v + o) / w) + b, with a = -sign c and b = sign c tanh(o / w).
         self._a = -self._sign * c
         self._b = self._sign * c * np.tanh(self._o / w)
-        # out_map (m, n): the output is out_map @ tau (e.g. the arm's torques placed in a whole
-        # plant's generalized forces, with other joints such as a pen holder's); default tau.
-        self._map = None if out_map is None else np.asarray(out_map, float)
+        # out_map (m, n): the output is out_map @ tau, a placement (one 1 per column, e.g. the
+        # arm's torques in a whole plant's generalized forces, with other joints such as a pen
+        # holder's), applied as the rows it puts them in; default tau.
+        self._size, self._rows = n, None
+        if out_map is not None:
+            out_map = np.asarray(out_map, float)
+            self._size, self._rows = out_map.shape[0], np.argmax(out_map, axis=0)
+            if not np.array_equal(out_map, np.eye(self._size)[:, self._rows]):
+                raise ValueError("CoulombFriction's out_map must place each joint's torque in one row")
         self._state = self.DeclareVectorInputPort("state", 2 * n)
-        self.DeclareVectorOutputPort("friction", n if self._map is None else self._map.shape[0], self._calc)
+        self.DeclareVectorOutputPort("friction", self._size, self._calc)
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """The output (n, or out_map's rows) for the arm's joint velocities ``v`` (n,) rad/s."""
+        tau = self._a * np.tanh((v + self._o) * self._inv_w) + self._b
+        if self._rows is None:
+            return tau
+        out = np.zeros(self._size)
+        out[self._rows] = tau
+        return out
 
     def _calc(self, context, output: BasicVector) -> None:
-        v = self._state.Eval(context)[self._n :]
-        tau = self._a * np.tanh((v + self._o) * self._inv_w) + self._b
-        output.SetFromVector(tau if self._map is None else self._map @ tau)
+        output.SetFromVector(self.torque(self._state.Eval(context)[self._n :]))
 
 
 def _dummy(rows: int) -> PiecewisePolynomial:
@@ -112,6 +135,7 @@ def add_controller(
     time_step: float,
     kp: float,
     kd: float,
+    pid_systems: bool = False,
 ) -> ControlPath:
     """Add the controller ``controller`` (``real``: the arm's interface; ``ideal``) to ``builder``.
 
@@ -130,6 +154,10 @@ def add_controller(
         Physics step (s).
     kp, kd : float
         The ideal controller's acceleration gains (1/s^2, 1/s).
+    pid_systems : bool
+        Build the PD from Drake's ``PidController`` (in ``InverseDynamicsController`` where it
+        has one), with its integrator's continuous state, instead of :func:`_add_pd` (the same
+        torques bit for bit; slower). A position interface with ``ki > 0`` always has it.
 
     Returns
     -------
@@ -140,10 +168,44 @@ def add_controller(
     n = ctrl_plant.num_velocities()
     state_src = builder.AddSystem(TrajectorySource(_dummy(2 * n)))
     if controller == "ideal":
-        return _add_ideal(builder, ctrl_plant, state_port, state_src, time_step, kp, kd)
+        return _add_ideal(builder, ctrl_plant, state_port, state_src, time_step, kp, kd, pid_systems)
     if interface.kind == "impedance":
-        return _add_impedance(builder, interface, ctrl_plant, state_port, state_src, time_step)
-    return _add_position(builder, interface, ctrl_plant, state_port, state_src)
+        return _add_impedance(builder, interface, ctrl_plant, state_port, state_src, time_step, pid_systems)
+    return _add_position(builder, interface, ctrl_plant, state_port, state_src, pid_systems or interface.ki != 0.0)
+
+
+def _add_pd(
+    builder: DiagramBuilder, kp: np.ndarray, kd: np.ndarray, state_port: OutputPort, desired_port: OutputPort
+) -> OutputPort:
+    """``kp (q_d - q) + kd (v_d - v)`` (n) from the state [q; v] and the desired [q_d; v_d] (2n).
+
+    Drake's ``PidController`` with ``ki = 0`` computes ``kp e_q + kd e_v + 0 * integral`` from
+    ``e = x_d - I x``; here ``e = x_d + (-I) x`` (an ``Adder`` after a ``MatrixGain``, negation
+    exact) and ``[diag(kp) diag(kd)] e`` (a ``MatrixGain``: its zero terms add exactly nothing),
+    the same numbers without a continuous state.
+    """
+    n = len(kp)
+    negate = builder.AddSystem(MatrixGain(-np.eye(2 * n)))
+    error = builder.AddSystem(Adder(2, 2 * n))
+    gains = builder.AddSystem(MatrixGain(np.hstack([np.diag(kp), np.diag(kd)])))
+    builder.Connect(state_port, negate.get_input_port())
+    builder.Connect(desired_port, error.get_input_port(0))
+    builder.Connect(negate.get_output_port(), error.get_input_port(1))
+    builder.Connect(error.get_output_port(), gains.get_input_port())
+    return gains.get_output_port()
+
+
+def _add_inverse_dynamics(
+    builder: DiagramBuilder, ctrl_plant: MultibodyPlant, state_port: OutputPort, accel_port: OutputPort
+) -> OutputPort:
+    """The actuation of ``InverseDynamicsController``'s tail: inverse dynamics of the nominal model
+    at the state and the commanded acceleration, through the actuation matrix' pseudo-inverse."""
+    model = builder.AddSystem(InverseDynamics(ctrl_plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics))
+    to_actuators = builder.AddSystem(SparseMatrixGain(ctrl_plant.MakeActuationMatrixPseudoinverse()))
+    builder.Connect(state_port, model.get_input_port_estimated_state())
+    builder.Connect(accel_port, model.get_input_port_desired_acceleration())
+    builder.Connect(model.get_output_port_generalized_force(), to_actuators.get_input_port())
+    return to_actuators.get_output_port()
 
 
 def _add_ideal(
@@ -154,15 +216,27 @@ def _add_ideal(
     time_step: float,
     kp: float,
     kd: float,
+    pid_systems: bool,
 ) -> ControlPath:
     """Inverse dynamics on the exact model with acceleration gains ``kp``, ``kd`` (1/s^2, 1/s)."""
     n = ctrl_plant.num_velocities()
-    idc = builder.AddSystem(InverseDynamicsController(ctrl_plant, np.full(n, kp), np.zeros(n), np.full(n, kd), True))
     accel_src = builder.AddSystem(TrajectorySource(_dummy(n)))
-    builder.Connect(state_port, idc.get_input_port_estimated_state())
-    builder.Connect(state_src.get_output_port(), idc.get_input_port_desired_state())
-    builder.Connect(accel_src.get_output_port(), idc.get_input_port_desired_acceleration())
-    return ControlPath("ideal", time_step, state_src, accel_src, None, idc.get_output_port_control())
+    if pid_systems:
+        idc = builder.AddSystem(
+            InverseDynamicsController(ctrl_plant, np.full(n, kp), np.zeros(n), np.full(n, kd), True)
+        )
+        builder.Connect(state_port, idc.get_input_port_estimated_state())
+        builder.Connect(state_src.get_output_port(), idc.get_input_port_desired_state())
+        builder.Connect(accel_src.get_output_port(), idc.get_input_port_desired_acceleration())
+        return ControlPath("ideal", time_step, state_src, accel_src, None, idc.get_output_port_control())
+    accel = builder.AddSystem(Adder(2, n))  # the PD's acceleration + the reference, as the controller's
+    builder.Connect(
+        _add_pd(builder, np.full(n, kp), np.full(n, kd), state_port, state_src.get_output_port()),
+        accel.get_input_port(0),
+    )
+    builder.Connect(accel_src.get_output_port(), accel.get_input_port(1))
+    tau = _add_inverse_dynamics(builder, ctrl_plant, state_port, accel.get_output_port())
+    return ControlPath("ideal", time_step, state_src, accel_src, None, tau)
 
 
 def _add_impedance(
@@ -172,21 +246,25 @@ def _add_impedance(
     state_port: OutputPort,
     state_src: TrajectorySource,
     time_step: float,
+    pid_systems: bool,
 ) -> ControlPath:
     """libfranka-style joint impedance (stiffness, damping) plus the nominal model's inverse
     dynamics and, where the interface has it, the user torque for the writing force."""
     n = ctrl_plant.num_velocities()
-    pd = builder.AddSystem(
-        PidController(np.asarray(interface.stiffness, float), np.zeros(n), np.asarray(interface.damping, float))
-    )
+    stiffness, damping = np.asarray(interface.stiffness, float), np.asarray(interface.damping, float)
+    if pid_systems:
+        pid = builder.AddSystem(PidController(stiffness, np.zeros(n), damping))
+        builder.Connect(state_port, pid.get_input_port_estimated_state())
+        builder.Connect(state_src.get_output_port(), pid.get_input_port_desired_state())
+        pd = pid.get_output_port_control()
+    else:
+        pd = _add_pd(builder, stiffness, damping, state_port, state_src.get_output_port())
     model = builder.AddSystem(InverseDynamics(ctrl_plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics))
     accel_src = builder.AddSystem(TrajectorySource(_dummy(n)))
     total = builder.AddSystem(Adder(3 if interface.contact_feedforward else 2, n))
-    builder.Connect(state_port, pd.get_input_port_estimated_state())
-    builder.Connect(state_src.get_output_port(), pd.get_input_port_desired_state())
     builder.Connect(state_port, model.get_input_port_estimated_state())
     builder.Connect(accel_src.get_output_port(), model.get_input_port_desired_acceleration())
-    builder.Connect(pd.get_output_port_control(), total.get_input_port(0))
+    builder.Connect(pd, total.get_input_port(0))
     builder.Connect(model.get_output_port_generalized_force(), total.get_input_port(1))
     contact_src = None
     if interface.contact_feedforward:  # the user torque libfranka adds to the impedance law
@@ -203,26 +281,29 @@ def _add_position(
     ctrl_plant: MultibodyPlant,
     state_port: OutputPort,
     state_src: TrajectorySource,
+    pid_systems: bool,
 ) -> ControlPath:
     """Position commands at the interface's rate into a joint controller on the nominal model
-    (InverseDynamicsController with the interface's gains), plus a torque feed-forward where
-    the interface has a torque channel."""
+    (InverseDynamicsController with the interface's gains; with ``pid_systems`` Drake's own,
+    needed for ``ki > 0``), plus a torque feed-forward where the interface has a torque channel."""
     n = ctrl_plant.num_velocities()
     if interface.kp is None or interface.kd is None:  # (InterfaceSpec checks it; for the type checker)
         raise ValueError("a position interface needs kp and kd")
-    idc = builder.AddSystem(
-        InverseDynamicsController(
-            ctrl_plant, np.full(n, interface.kp), np.full(n, interface.ki), np.full(n, interface.kd), False
-        )
-    )
-    builder.Connect(state_port, idc.get_input_port_estimated_state())
-    builder.Connect(state_src.get_output_port(), idc.get_input_port_desired_state())
+    kp, kd = np.full(n, interface.kp), np.full(n, interface.kd)
+    if pid_systems:
+        idc = builder.AddSystem(InverseDynamicsController(ctrl_plant, kp, np.full(n, interface.ki), kd, False))
+        builder.Connect(state_port, idc.get_input_port_estimated_state())
+        builder.Connect(state_src.get_output_port(), idc.get_input_port_desired_state())
+        control = idc.get_output_port_control()
+    else:  # (the controller's zero reference acceleration adds exactly nothing)
+        pd = _add_pd(builder, kp, kd, state_port, state_src.get_output_port())
+        control = _add_inverse_dynamics(builder, ctrl_plant, state_port, pd)
     period = 1.0 / interface.rate_hz
     if not interface.torque_feedforward:
-        return ControlPath("position", period, state_src, None, None, idc.get_output_port_control())
+        return ControlPath("position", period, state_src, None, None, control)
     ff_src = builder.AddSystem(TrajectorySource(_dummy(n)))
     total = builder.AddSystem(Adder(2, n))
-    builder.Connect(idc.get_output_port_control(), total.get_input_port(0))
+    builder.Connect(control, total.get_input_port(0))
     builder.Connect(ff_src.get_output_port(), total.get_input_port(1))
     return ControlPath("position", period, state_src, None, ff_src, total.get_output_port())
 
@@ -237,15 +318,21 @@ def add_drive(
     *,
     compensate_friction: bool = False,
     generalized_map: np.ndarray | None = None,
-) -> OutputPort:
+    friction_system: bool = True,
+) -> tuple[OutputPort, CoulombFriction]:
     """Saturation at the effort limits between ``torque_port`` and the plant's actuation, and the
     drives' Coulomb friction into the plant's applied generalized force.
 
     With ``compensate_friction`` the arm adds the torque that cancels the drives' Coulomb
     friction at the measured velocity to the command (before the saturation), as the Panda's
-    own friction compensation does. Returns the port of the torque the drives are commanded
-    (before saturation). ``generalized_map`` (nv, n) places the arm's friction torques in the
-    plant's generalized forces when the plant has more joints than the arm (a pen holder).
+    own friction compensation does. ``generalized_map`` (nv, n) places the arm's friction
+    torques in the plant's generalized forces when the plant has more joints than the arm (a pen
+    holder).
+
+    Returns the port of the torque the drives are commanded (before saturation) and the plant's
+    :class:`CoulombFriction`: with ``friction_system`` a system of the diagram feeding the
+    applied generalized force; without, that input is left free for the caller to fix before
+    every step to :meth:`CoulombFriction.torque` of the arm's velocities (the same numbers).
     """
     lim = np.asarray(drive.effort_limit, float)
     if compensate_friction:
@@ -260,11 +347,13 @@ def add_drive(
     sat.set_name("drive_saturation")
     builder.Connect(torque_port, sat.get_input_port())
     builder.Connect(sat.get_output_port(), plant.get_actuation_input_port(arm))
-    friction = builder.AddSystem(CoulombFriction(drive, out_map=generalized_map))
+    friction = CoulombFriction(drive, out_map=generalized_map)
     friction.set_name("coulomb_friction")
-    builder.Connect(state_port, friction.get_input_port(0))
-    builder.Connect(friction.get_output_port(0), plant.get_applied_generalized_force_input_port())
-    return torque_port
+    if friction_system:
+        builder.AddSystem(friction)
+        builder.Connect(state_port, friction.get_input_port(0))
+        builder.Connect(friction.get_output_port(0), plant.get_applied_generalized_force_input_port())
+    return torque_port, friction
 
 
 def command_ticks(n_samples: int, period_s: float, dt: float) -> tuple[np.ndarray, np.ndarray]:

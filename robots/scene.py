@@ -12,6 +12,8 @@ Contact design (for the simulation):
 * The arm keeps its collision primitives (useful for proximity queries), but collisions are
   filtered between every pair of arm and pen geometries and between the arm and the table or
   paper, and between the pen and the table. So the one unfiltered pair is pen tip vs paper.
+  The simulation plant (``arm_collisions=False``) drops the proximity role of everything but
+  the tip and the paper, so that its contact query, every step, has nothing else to pose.
 
 Pen holder (the simulation plant only, ``holder=PenHolder()``): the pen's nib sits on a slider
 (its own model instance ``pen_holder``) on a prismatic joint along the pen axis, pushed out
@@ -35,6 +37,7 @@ from pydrake.geometry import (
     GeometryId,
     GeometrySet,
     ProximityProperties,
+    Role,
     SceneGraph,
     Sphere,
 )
@@ -346,6 +349,14 @@ def _filter_collisions(
     scene_graph.collision_filter_manager().Apply(decl)
 
 
+def _keep_only_collisions(plant: MultibodyPlant, scene_graph: SceneGraph, keep: set) -> None:
+    """Remove the proximity role from every collision geometry of ``plant`` not in ``keep``."""
+    inspector = scene_graph.model_inspector()
+    for g in inspector.GetAllGeometryIds(Role.kProximity):
+        if g not in keep and inspector.BelongsToSource(g, plant.get_source_id()):
+            scene_graph.RemoveRole(plant.get_source_id(), g, Role.kProximity)
+
+
 def _add_arm(
     spec: RobotSpec, time_step: float, builder: DiagramBuilder | None, with_scene_graph: bool
 ) -> tuple[DiagramBuilder | None, MultibodyPlant, SceneGraph | None, ModelInstanceIndex]:
@@ -386,6 +397,7 @@ def build_scene(
     finalize: bool = True,
     pen_mass_kg: float | None = None,
     holder: PenHolder | None = None,
+    arm_collisions: bool = True,
 ) -> Scene:
     """Build the arm (base welded), the pen on its flange and optionally the table and paper.
 
@@ -413,6 +425,10 @@ def build_scene(
         controller's nominal model that does not know the pen.
     holder : PenHolder, optional
         Mount the nib on a spring-loaded holder (the simulation plant); default a rigid pen.
+    arm_collisions : bool
+        False: only the pen tip and the paper keep collision geometry (the proximity role); the
+        arm's and pen's primitives and the table's slab, which are filtered from everything,
+        lose it (the simulation's contact query then skips them; the same contacts).
 
     Returns
     -------
@@ -430,6 +446,8 @@ def build_scene(
     if scene_graph is not None:
         pen_bodies = [pen_body] if held is None else [pen_body, held[0]]
         _filter_collisions(plant, scene_graph, arm, pen_bodies, table_body, paper_geometry)
+        if not arm_collisions:
+            _keep_only_collisions(plant, scene_graph, {tip_geometry, paper_geometry})
     plant.set_contact_model(ContactModel.kPoint)
     if finalize:
         plant.Finalize()

@@ -18,7 +18,7 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from robots.control import ControlPath, add_controller, add_drive, command_ticks, held, staircase
+from robots.control import ControlPath, CoulombFriction, add_controller, add_drive, command_ticks, held, staircase
 from robots.control_commands import discrete_references
 from robots.control_params import DriveSpec, InterfaceSpec
 from robots.registry import RobotSpec
@@ -85,6 +85,10 @@ class WritingDiagram:
         The arm's state [q; v] and the commanded torques (before saturation), every step.
     lift_source : TrajectorySource or None
         The pen lift's solenoid force (N) into the holder's joint, when the holder has one.
+    friction : CoulombFriction or None
+        The drives' Coulomb friction whose torque the simulator fixes on the plant's applied
+        generalized force input before every step; None when a system of the diagram feeds it
+        (``reference``).
     """
 
     diagram: Diagram
@@ -94,6 +98,7 @@ class WritingDiagram:
     state_logger: VectorLogSink
     tau_logger: VectorLogSink
     lift_source: TrajectorySource | None = None
+    friction: CoulombFriction | None = None
 
 
 def _control_scene(spec: RobotSpec, settings: SimSettings, drive: DriveSpec) -> Scene:
@@ -113,14 +118,26 @@ def _control_scene(spec: RobotSpec, settings: SimSettings, drive: DriveSpec) -> 
 
 
 def build_writing_diagram(
-    spec: RobotSpec, settings: SimSettings, drive: DriveSpec, interface: InterfaceSpec
+    spec: RobotSpec, settings: SimSettings, drive: DriveSpec, interface: InterfaceSpec, *, reference: bool = False
 ) -> WritingDiagram:
-    """Plant, controller, drive and loggers of one robot's writing simulation, built."""
+    """Plant, controller, drive and loggers of one robot's writing simulation, built.
+
+    ``reference``: the diagram as it was before it was made faster, with Drake's PID systems
+    (``add_controller(pid_systems=True)``: an integrator's continuous state), the arm's
+    collision geometry and the friction as a ``LeafSystem``; the same results bit for bit
+    (tests/robots/test_simulate.py, ``bench/simulate.py --compare``).
+    """
     n, dt = spec.dof, settings.time_step_s
     ideal = settings.controller == "ideal"
     builder = DiagramBuilder()
     scene = build_scene(
-        spec, time_step=dt, builder=builder, contact=settings.contact, finalize=False, holder=settings.holder
+        spec,
+        time_step=dt,
+        builder=builder,
+        contact=settings.contact,
+        finalize=False,
+        holder=settings.holder,
+        arm_collisions=reference,
     )
     # TAMSI, Drake's solver built on Hunt-Crossley point contact (the ContactSettings model):
     # the same figures as the default SAP "lagged" approximation within 0.1 % of tip rms and
@@ -139,8 +156,9 @@ def build_writing_diagram(
         time_step=dt,
         kp=settings.kp,
         kd=settings.kd,
+        pid_systems=reference,
     )
-    tau_port = add_drive(
+    tau_port, friction = add_drive(
         builder,
         drive,
         path.torque_port,
@@ -149,6 +167,7 @@ def build_writing_diagram(
         scene.arm,
         compensate_friction=not ideal and interface.compensates_friction,
         generalized_map=_arm_velocity_map(scene),
+        friction_system=reference,
     )
     state_logger = builder.AddSystem(VectorLogSink(2 * n, dt))
     builder.Connect(state_port, state_logger.get_input_port())
@@ -160,7 +179,9 @@ def build_writing_diagram(
         builder.Connect(lift_source.get_output_port(), plant.get_actuation_input_port(scene.holder_instance))
     diagram = builder.Build()
     diagram.set_name(f"{spec.name}_writing")
-    return WritingDiagram(diagram, scene, ctrl_scene, path, state_logger, tau_logger, lift_source)
+    return WritingDiagram(
+        diagram, scene, ctrl_scene, path, state_logger, tau_logger, lift_source, None if reference else friction
+    )
 
 
 def load_commands(

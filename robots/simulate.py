@@ -5,7 +5,7 @@ The Drake diagram (built once per robot and settings by :class:`Simulator`, reus
     TrajectorySource(s) ──▶ controller ──tau_cmd──▶ Saturation ──▶ MultibodyPlant (discrete, 1 ms)
        (the commands)        (robots.control)        (effort      arm + pen + table + paper,
                     ┌──────────▶ (its model)          limits)      point contact tip/paper
-                    │                     CoulombFriction ◀─ state ─┤ (applied generalized force)
+                    │        (the monitor) CoulombFriction ◀─ state ─┤ (applied generalized force)
                     └──────────────────────────────── state ◀──────┘
 
 * Plant: discrete :class:`~pydrake.multibody.plant.MultibodyPlant` from
@@ -13,8 +13,10 @@ The Drake diagram (built once per robot and settings by :class:`Simulator`, reus
   table; the only unfiltered collision pair is the pen-tip sphere against the paper; compliant
   point contact, Coulomb friction). One joint actuator per arm joint carrying the drive's
   reflected rotor inertia, joint damping for the viscous friction, the drives' smooth Coulomb
-  friction from :class:`robots.control.CoulombFriction`, the torques saturated at the drives'
-  limits (:mod:`robots.control_params` for every figure and its source).
+  friction from :class:`robots.control.CoulombFriction`'s law (computed by the simulator's
+  per-step monitor at the arm's velocities and fixed on the plant's input before each step),
+  the torques saturated at the drives' limits (:mod:`robots.control_params` for every figure and
+  its source). Only the tip and the paper have collision geometry (``arm_collisions=False``).
 * Controller (:func:`robots.control.add_controller`), ``SimSettings.controller``:
   ``"real"`` (default) is the arm's real interface on a nominal model (the same links and
   rotor inertia, no friction, a massless pen): the Panda's libfranka joint impedance at 1 kHz,
@@ -144,6 +146,9 @@ class Simulator:
     ----------
     spec : RobotSpec
     settings : SimSettings, optional
+    reference : bool
+        Build the diagram as before it was made faster (see
+        :func:`robots.sim_diagram.build_writing_diagram`): the same results bit for bit, slower.
 
     Attributes
     ----------
@@ -151,7 +156,7 @@ class Simulator:
         Wall time spent building the diagram (one-off).
     """
 
-    def __init__(self, spec: RobotSpec, settings: SimSettings | None = None):
+    def __init__(self, spec: RobotSpec, settings: SimSettings | None = None, *, reference: bool = False):
         t_start = time.perf_counter()
         self.spec = spec
         self.settings = settings = settings or SimSettings()
@@ -161,7 +166,7 @@ class Simulator:
         self.interface: InterfaceSpec = interface_for(spec.name)
         if len(self.drive.effort_limit) != n:
             raise ValueError(f"{spec.name}: the drive figures have {len(self.drive.effort_limit)} joints, not {n}")
-        built = build_writing_diagram(spec, settings, self.drive, self.interface)
+        built = build_writing_diagram(spec, settings, self.drive, self.interface, reference=reference)
         self.scene, self._ctrl_scene, self._path = built.scene, built.ctrl_scene, built.path
         self._logger, self._tau_logger = built.state_logger, built.tau_logger
         self._lift_source = built.lift_source
@@ -173,6 +178,11 @@ class Simulator:
         self._cctx = self._ctrl_scene.plant.CreateDefaultContext()
         self._press = PenPress(spec, settings, self._ctrl_scene, self._cctx)
         self._contact_port = self.scene.plant.get_contact_results_output_port()
+        self._friction = built.friction
+        if self._friction is not None:  # fixed by the monitor before every step
+            self._friction_value = self.scene.plant.get_applied_generalized_force_input_port().FixValue(
+                self._pctx, np.zeros(self.scene.plant.num_velocities())
+            )
         self._rate = 1.0 / settings.time_step_s
         self._simulator.set_monitor(self._monitor)
         self._log: dict | None = None
@@ -237,7 +247,12 @@ class Simulator:
         }
 
     def _monitor(self, root):
-        """Per step: the normal contact force; every ``_CHECK_EVERY`` steps: divergence checks."""
+        """Per step: the drives' Coulomb friction at the arm's velocities, fixed on the plant's
+        input for the next step (unless a system of the diagram computes it); the normal contact
+        force; every ``_CHECK_EVERY`` steps: divergence checks."""
+        if self._friction is not None:
+            v = self.scene.plant.GetVelocities(self._pctx, self.scene.arm)
+            self._friction_value.GetMutableData().get_mutable_value().SetFromVector(self._friction.torque(v))
         log = self._log
         if log is None:
             return EventStatus.DidNothing()

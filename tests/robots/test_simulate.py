@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.geometry import Role
 
 from planners.planner import Planner
 from robots.errors import SimulationError
@@ -318,6 +319,24 @@ def test_same_input_same_result():
         assert len(first.ink) == len(other.ink)
         assert all(np.array_equal(a, b) for a, b in zip(first.ink, other.ink))
         assert measure(first, None, spec).to_dict() == measure(other, None, spec).to_dict()
+
+
+@pytest.mark.parametrize("controller", ["real", "ideal"])
+@pytest.mark.parametrize("name", robot_names())
+def test_the_fast_diagram_gives_the_reference_results_bit_for_bit(name, controller):
+    """No PID integrator state, no arm collision geometry, the friction fixed by the monitor:
+    every logged sample equals the reference diagram's (Drake's PID systems, the full geometry,
+    the friction as a LeafSystem) bit for bit, on the "4" with its contact, lift and hop."""
+    _, sim, plan, _ = _setup(name, controller)
+    ref = Simulator(get_robot(name), SimSettings(controller=controller), reference=True)
+    assert ref._root.num_continuous_states() == get_robot(name).dof and sim._root.num_continuous_states() == 0
+    assert sim.scene.scene_graph is not None
+    inspector = sim.scene.scene_graph.model_inspector()
+    assert set(inspector.GetAllGeometryIds(Role.kProximity)) == {sim.scene.tip_geometry, sim.scene.paper_geometry}
+    fast, slow = sim.run(plan.trajectory, record=True), ref.run(plan.trajectory, record=True)
+    assert np.max(fast.contact_force) > 0.5 and fast.strokes_drawn == 2  # the run writes
+    for field in ("q", "v", "tau_cmd", "contact_force", "tip"):
+        assert np.array_equal(getattr(fast, field), getattr(slow, field)), field
 
 
 def test_free_motion_is_tracked_exactly():
