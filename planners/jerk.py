@@ -187,11 +187,14 @@ def filter_law(t: np.ndarray, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray, w:
     u = np.unique(np.r_[t, t + w])
     u = u[np.r_[True, np.diff(u) > 1e-12]]
     u[-1] = t[-1] + w
-    p1, v1, a1, i1 = _law_at(t, s, sd, sdd, cum, u)
-    p0, v0, a0, i0 = _law_at(t, s, sd, sdd, cum, u - w)
     mid = 0.5 * (u[:-1] + u[1:])
-    am1 = _law_at(t, s, sd, sdd, cum, mid)[2]
-    am0 = _law_at(t, s, sd, sdd, cum, mid - w)[2]
+    # The law at u, u - w, mid and mid - w in one call (it works element by element).
+    pos, vel, acc, integral = _law_at(t, s, sd, sdd, cum, np.concatenate([u, u - w, mid, mid - w]))
+    k, m = len(u), len(mid)
+    p1, p0 = pos[:k], pos[k : 2 * k]
+    v1, v0 = vel[:k], vel[k : 2 * k]
+    i1, i0 = integral[:k], integral[k : 2 * k]
+    am1, am0 = acc[2 * k : 2 * k + m], acc[2 * k + m :]
     f = s[0] + (i1 - i0) / w
     f[0], f[-1] = s[0], s[-1]
     fd = np.maximum((p1 - p0) / w, 0.0)

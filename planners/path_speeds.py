@@ -199,13 +199,16 @@ def _static_bound(r: np.ndarray, w: np.ndarray, h2: np.ndarray) -> np.ndarray:
     fin = np.isfinite(r)
     rr = np.where(fin, r, 0.0)
     ww = np.where(fin, w, 0.0)
-    slope = ww[:, None, :] - ww[:, :, None]  # [i, p, q] = w_q - w_p
-    both = fin[:, :, None] & fin[:, None, :]
+    # Each pair once (p < q): of (p, q) and (q, p) the one with the positive slope counts, and
+    # fl(w_q - w_p) = -fl(w_p - w_q), fl(r_p + r_q) = fl(r_q + r_p): |slope| gives its value.
+    p, q = np.triu_indices(r.shape[1], k=1)
+    slope = np.abs(ww[:, q] - ww[:, p])
+    both = fin[:, p] & fin[:, q]
     with np.errstate(divide="ignore", invalid="ignore"):
-        pair = np.where(both & (slope > 0.0), (rr[:, :, None] + rr[:, None, :]) / slope, np.inf)
+        pair = np.where(both & (slope > 0.0), (rr[:, p] + rr[:, q]) / slope, np.inf)
         c = ww - 1.0 / h2[:, None]
         reach = np.where(fin & (c > 0.0), rr / c, np.inf)
-    return np.minimum(pair.min(axis=(1, 2)), reach.min(axis=1))
+    return np.minimum(pair.min(axis=1, initial=np.inf), reach.min(axis=1))
 
 
 def _controllable(r: np.ndarray, w: np.ndarray, x_max: np.ndarray, h2: np.ndarray) -> np.ndarray:

@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planners import trajectory
+from planners import path_speeds, retime, trajectory
 from planners._np import clip
 from planners.ik import JointPathSolver
+from planners.jerk import CubicLaw, _law_at
 from planners.trajectory import TimedPiece
 
 
@@ -80,6 +81,57 @@ def _newton_before(self: JointPathSolver, q, target, max_iter):
     return q, e, False
 
 
+def _filter_law_before(t, s, sd, sdd, w) -> CubicLaw:
+    """jerk.filter_law before issue 13 (the law at its four sets of times in four calls)."""
+    t, s, sd, sdd = (np.asarray(x, float) for x in (t, s, sd, sdd))
+    h = np.diff(t)
+    r = s[:-1] - s[0]
+    cum = np.r_[0.0, np.cumsum(h * (r + h * (0.5 * sd[:-1] + sdd * h / 6.0)))]
+    u = np.unique(np.r_[t, t + w])
+    u = u[np.r_[True, np.diff(u) > 1e-12]]
+    u[-1] = t[-1] + w
+    p1, v1, a1, i1 = _law_at(t, s, sd, sdd, cum, u)
+    p0, v0, a0, i0 = _law_at(t, s, sd, sdd, cum, u - w)
+    mid = 0.5 * (u[:-1] + u[1:])
+    am1 = _law_at(t, s, sd, sdd, cum, mid)[2]
+    am0 = _law_at(t, s, sd, sdd, cum, mid - w)[2]
+    f = s[0] + (i1 - i0) / w
+    f[0], f[-1] = s[0], s[-1]
+    fd = np.maximum((p1 - p0) / w, 0.0)
+    fd[0] = fd[-1] = 0.0
+    fdd = (v1 - v0) / w
+    fdd[0] = 0.0
+    return CubicLaw(t=u, s=f, sd=fd, sdd=fdd[:-1], sddd=(am1 - am0) / w)
+
+
+def _static_bound_before(r, w, h2):
+    """path_speeds._static_bound before issue 13 (every ordered pair of rows)."""
+    fin = np.isfinite(r)
+    rr = np.where(fin, r, 0.0)
+    ww = np.where(fin, w, 0.0)
+    slope = ww[:, None, :] - ww[:, :, None]
+    both = fin[:, :, None] & fin[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pair = np.where(both & (slope > 0.0), (rr[:, :, None] + rr[:, None, :]) / slope, np.inf)
+        c = ww - 1.0 / h2[:, None]
+        reach = np.where(fin & (c > 0.0), rr / c, np.inf)
+    return np.minimum(pair.min(axis=(1, 2)), reach.min(axis=1))
+
+
+def _spy(monkeypatch, module, name: str) -> list[tuple[tuple, object]]:
+    """Record every call of ``module.name`` (its arguments and result) from now on."""
+    calls: list[tuple[tuple, object]] = []
+    real = getattr(module, name)
+
+    def spy(*args):
+        out = real(*args)
+        calls.append((args, out))
+        return out
+
+    monkeypatch.setattr(module, name, spy)
+    return calls
+
+
 def _same(a, b) -> bool:
     a, b = np.asarray(a), np.asarray(b)
     return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
@@ -128,3 +180,16 @@ def test_clip_is_np_clip(dtype):
     else:
         a, lo, hi = rng.integers(-20, 20, size=200), 0, 9
     assert _same(clip(a, lo, hi), np.clip(a, lo, hi))
+
+
+def test_filter_law_and_static_bound_same_floats(planner, make_random_plan, monkeypatch):
+    """Every filter_law and _static_bound call of a jerk-limited plan against the replaced code."""
+    laws = _spy(monkeypatch, retime, "filter_law")
+    bounds = _spy(monkeypatch, path_speeds, "_static_bound")
+    planner.plan_pen_plan(make_random_plan(planner, np.random.default_rng(5)))
+    assert len(laws) >= 2 and len(bounds) >= 1
+    for args, law in laws:
+        before = _filter_law_before(*args)
+        assert all(_same(getattr(law, f), getattr(before, f)) for f in ("t", "s", "sd", "sdd", "sddd"))
+    for args, bound in bounds:
+        assert _same(bound, _static_bound_before(*args))
