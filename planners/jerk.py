@@ -181,11 +181,11 @@ def filter_law(t: np.ndarray, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray, w:
     t, s, sd, sdd = (np.asarray(x, float) for x in (t, s, sd, sdd))
     if not (math.isfinite(w) and w > 0.0):
         raise ValueError(f"filter window must be a positive number of s, got {w!r}")
-    h = np.diff(t)
+    h = t[1:] - t[:-1]
     r = s[:-1] - s[0]
-    cum = np.r_[0.0, np.cumsum(h * (r + h * (0.5 * sd[:-1] + sdd * h / 6.0)))]
-    u = np.unique(np.r_[t, t + w])
-    u = u[np.r_[True, np.diff(u) > 1e-12]]
+    cum = np.concatenate([[0.0], np.cumsum(h * (r + h * (0.5 * sd[:-1] + sdd * h / 6.0)))])
+    u = np.unique(np.concatenate([t, t + w]))
+    u = u[np.concatenate([[True], u[1:] - u[:-1] > 1e-12])]
     u[-1] = t[-1] + w
     mid = 0.5 * (u[:-1] + u[1:])
     # The law at u, u - w, mid and mid - w in one call (it works element by element).

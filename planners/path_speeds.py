@@ -40,11 +40,11 @@ __all__ = [
 
 def time_law(s: np.ndarray, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Grid times (N,) and constant accelerations (N-1,) of a path-velocity profile."""
-    ds = np.diff(s)
+    ds = s[1:] - s[:-1]
     den = sd[:-1] + sd[1:]
     if np.any(den <= 0.0):
         raise LimitsError("the retimed path stops inside a piece (the limits leave no feasible speed)")
-    t = np.r_[0.0, np.cumsum(2.0 * ds / den)]
+    t = np.concatenate([[0.0], np.cumsum(2.0 * ds / den)])
     sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * ds)
     return t, sdd
 
@@ -159,7 +159,7 @@ def _reachability(path: CubicSpline, grid: np.ndarray, vl, al, speed_bound) -> n
     """
     grid = np.asarray(grid, float)
     r, w, x_max = _rows(path, grid, vl, al, speed_bound)
-    d2 = 2.0 * np.diff(grid)
+    d2 = 2.0 * (grid[1:] - grid[:-1])
     K = _controllable(r, w, x_max, d2)
     return np.sqrt(np.maximum(_forward(r, w, K, d2), 0.0))  # nan and inf stay not finite
 
@@ -175,7 +175,7 @@ def _rows(
     and the static bound on ``x`` (N,) (velocity, speed bound, rows without ``u``, the overlap
     of all bands, the reach of ``x_{i+1} >= 0``)."""
     d1, dd = path(grid, 1), path(grid, 2)  # (N, n)
-    h2 = 2.0 * np.diff(grid)[:, None]
+    h2 = 2.0 * (grid[1:] - grid[:-1])[:, None]
     cu = np.concatenate([d1[:-1], d1[1:] + h2 * dd[1:]], axis=1)  # at s_i, and at s_{i+1} via x + 2 d u
     cx = np.concatenate([dd[:-1], dd[1:]], axis=1)
     lim = np.concatenate([al, al])[None, :]

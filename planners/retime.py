@@ -250,7 +250,7 @@ def _retime_piece(
         return _straight_jerk_piece(free, q, s, v_max, a_max, j_max, tip_speed_limit, tip_gain, settings), free.duration
     m = max(settings.grid_per_interval, int(math.ceil(settings.min_grid_intervals / (len(s) - 1))))
     frac = np.linspace(0.0, 1.0, m + 1)[:-1]
-    grid = np.r_[(s[:-1, None] + np.diff(s)[:, None] * frac[None, :]).ravel(), s[-1]]
+    grid = np.concatenate([(s[:-1, None] + (s[1:] - s[:-1])[:, None] * frac[None, :]).ravel(), s[-1:]])
     solver = settings.solver
     speed_bound = tip_speed_bound(path, tip_speed_limit, tip_gain)
     scale = 1.0
@@ -324,7 +324,7 @@ def _jerk_check(
     spline's third derivative at the breakpoints): both one-sided values are taken, the law and
     the lower derivatives (continuous) evaluated once."""
     n = max(int(math.ceil(piece.duration * rate_hz)) + 1, 2)
-    tl = np.r_[np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(piece.path.x)]
+    tl = np.concatenate([np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(piece.path.x)])
     s, sd, sdd, sddd = piece.law(tl)
     i_left = clip(np.searchsorted(piece.t, tl, side="left") - 1, 0, len(piece.sdd) - 1)
     sddd_left = piece.sddd[i_left] if piece.sddd is not None else np.zeros(len(tl))

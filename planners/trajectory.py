@@ -108,13 +108,13 @@ class TimedPiece:
         i = clip(np.searchsorted(self.s, sq, side="right") - 1, 0, len(self.sdd) - 1)
         d = sq - self.s[i]
         if self.sddd is not None:  # s(t) is monotone on each interval: safeguarded Newton, vectorised
-            h = np.diff(self.t)[i]
+            h = (self.t[1:] - self.t[:-1])[i]
             sd, sdd, sddd = self.sd[i], self.sdd[i], self.sddd[i]
             half_sdd, half_sddd = 0.5 * sdd, 0.5 * sddd
             with np.errstate(divide="ignore", invalid="ignore"):  # start: the law without its jerk
                 den = sd + np.sqrt(np.maximum(sd * sd + 2.0 * sdd * d, 0.0))
                 tau = clip(np.where(den > 0, 2.0 * d / den, 0.5 * h), 0.0, h)
-            tol = 1e-14 * (np.abs(np.diff(self.s))[i] + 1e-300)
+            tol = 1e-14 * (np.abs(self.s[1:] - self.s[:-1])[i] + 1e-300)
 
             def cubic(x, k=slice(None)):
                 return x * (sd[k] + x * (half_sdd[k] + x * sddd[k] / 6.0)) - d[k]
@@ -182,8 +182,8 @@ class TimedPiece:
     def check_times(self) -> np.ndarray:
         """Local times where the jerk may jump (s): the law's knots and the times the spline's
         breakpoints are passed, each just before and just after (1 ns)."""
-        knots = np.r_[self.t, self.time_at(self.path.x)]
-        return clip(np.r_[knots - 1e-9, knots + 1e-9], 0.0, self.t[-1])
+        knots = np.concatenate([self.t, self.time_at(self.path.x)])
+        return clip(np.concatenate([knots - 1e-9, knots + 1e-9]), 0.0, self.t[-1])
 
 
 class JointTrajectory:
