@@ -224,6 +224,35 @@ class IMEDNet(nn.Module):
         return self.mlp(_concat_style(x.flatten(1), style, self.n_styles))
 
 
+class _MaxPool2(torch.autograd.Function):
+    """``nn.functional.max_pool2d(x, 2)`` bit for bit, forward and backward, for an even height
+    and width (the CIMEDNet's 36 and 14): the maxima of the four strided quarters of each 2 x 2
+    window and the index of each window's first maximum in row-major order (max_pool2d's; ties
+    are common, a blank patch gives every position the same value), for max_pool2d's own
+    backward. Several times faster than this torch build's max_pool2d forward on the shared CPU.
+    (A NaN in a window may send its gradient elsewhere than max_pool2d's.)"""
+
+    @staticmethod
+    def forward(ctx: Any, x: torch.Tensor) -> torch.Tensor:
+        h, w = x.shape[-2:]
+        if h % 2 or w % 2:
+            raise ValueError(f"expected an even height and width, got {tuple(x.shape)}")
+        q00, q01, q10, q11 = (x[..., i::2, j::2] for i in (0, 1) for j in (0, 1))
+        top, bottom = torch.maximum(q00, q01), torch.maximum(q10, q11)
+        lower = bottom > top  # the bottom row wins only if larger, the left column likewise
+        right = torch.where(lower, q11 > q10, q01 > q00)
+        corner = torch.arange(0, h, 2, device=x.device)[:, None] * w + torch.arange(0, w, 2, device=x.device)
+        ctx.save_for_backward(x, corner + lower * w + right)
+        return torch.maximum(top, bottom)
+
+    @staticmethod
+    def backward(ctx: Any, grad_out: torch.Tensor) -> torch.Tensor:
+        x, index = ctx.saved_tensors
+        return torch.ops.aten.max_pool2d_with_indices_backward(
+            grad_out, x, [2, 2], [2, 2], [0, 0], [1, 1], False, index
+        )
+
+
 class ConvEncoder(nn.Module):
     """The two convolutions shared with the MNIST classifier (:mod:`handwriting.mnist`).
 
@@ -253,11 +282,11 @@ class ConvEncoder(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = self.conv1(x)
         if self.pooling:
-            x = nn.functional.max_pool2d(x, 2)
+            x = _MaxPool2.apply(x)
         x = self.act(x)
         x = self.conv2(x)
         if self.pooling:
-            x = nn.functional.max_pool2d(x, 2)
+            x = _MaxPool2.apply(x)
         x = self.act(x)
         return x.flatten(1)
 

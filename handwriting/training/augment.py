@@ -81,14 +81,23 @@ class _Draws:
         return lo + (hi - lo) * torch.rand(self.b if n is None else n, generator=self.gen)
 
 
+def _max3x3(x: torch.Tensor) -> torch.Tensor:
+    """``nn.functional.max_pool2d(x, 3, stride=1, padding=1)`` bit for bit (x (..., H, W)), as the
+    maxima of shifted copies: about 15x faster than this torch build's kernel on the shared CPU."""
+    h, w = x.shape[-2:]
+    p = nn.functional.pad(x, (1, 1, 1, 1), value=-math.inf)
+    rows = torch.maximum(torch.maximum(p[..., :, :w], p[..., :, 1 : w + 1]), p[..., :, 2 : w + 2])
+    return torch.maximum(torch.maximum(rows[..., :h, :], rows[..., 1 : h + 1, :]), rows[..., 2 : h + 2, :])
+
+
 def _stroke(out: torch.Tensor, d: _Draws) -> torch.Tensor:
     """Thicker or thinner ink (3 x 3 grey dilation, half dilation or erosion), then a Gaussian blur."""
     m = d.pick()
     if m.any():
         sub = out[m][:, None]
         mode = torch.rand(int(m.sum()), generator=d.gen)
-        dil = nn.functional.max_pool2d(sub, 3, stride=1, padding=1)
-        ero = -nn.functional.max_pool2d(-sub, 3, stride=1, padding=1)
+        dil = _max3x3(sub)
+        ero = -_max3x3(-sub)
         # A half-step dilation too (average of original and dilated): 0.5 px thicker.
         half = 0.5 * (sub + dil)
         sel = torch.where(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gzip
+import math
 from pathlib import Path
 
 import numpy as np
@@ -205,6 +206,34 @@ def test_augmentations_are_seeded_and_leave_the_input(rng):
     assert torch.equal(a, b) and torch.equal(x, keep)
     assert a.shape == x.shape and not torch.equal(a, x)
     assert torch.equal(augment_batch(x, AUGMENTATIONS, torch.Generator().manual_seed(5), 0.0), x)
+
+
+def test_fast_max_filters_equal_torchs_bit_for_bit():
+    """The augmentation's 3 x 3 max filter and the CIMEDNet's 2 x 2 max-pooling against
+    nn.functional.max_pool2d: values, and the pooling's gradient, bit for bit (ties everywhere:
+    values on a coarse grid, a blank corner, -inf)."""
+    from torch import nn
+
+    from handwriting.models import _MaxPool2
+    from handwriting.training.augment import _max3x3
+
+    g = torch.Generator().manual_seed(3)
+    for shape in [(7, 1, 40, 40), (5, 10, 36, 36), (5, 20, 14, 14), (2, 3, 6, 8)]:
+        x = torch.randint(0, 4, shape, generator=g).float() * 0.25 - 0.5
+        x[0, 0, :4, :4] = 0.0
+        x[-1, -1, :2, :2] = -math.inf
+        ref = nn.functional.max_pool2d(x, 3, stride=1, padding=1)
+        assert torch.equal(_max3x3(x).view(torch.int32), ref.view(torch.int32))
+        grad_out = torch.randn(*shape[:2], shape[2] // 2, shape[3] // 2, generator=g)
+        got, want = [], []
+        for pool, out in ((_MaxPool2.apply, got), (lambda t: nn.functional.max_pool2d(t, 2), want)):
+            xr = x.clone().requires_grad_(True)
+            y = pool(xr)
+            y.backward(grad_out)
+            out += [y.detach().view(torch.int32), xr.grad.view(torch.int32)]
+        assert torch.equal(got[0], want[0]) and torch.equal(got[1], want[1])
+    with pytest.raises(ValueError, match="even"):
+        _MaxPool2.apply(torch.zeros(1, 1, 5, 6))
 
 
 def test_single_augmentations_do_what_they_say():
