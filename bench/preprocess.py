@@ -1,18 +1,32 @@
 """Latency of ``handwriting.preprocess`` on images people make (median over repeated runs).
 
-    python bench/preprocess.py [--repeat N]
+    python bench/preprocess.py [--repeat N] [--threads N] [--no-ab]
 
-Prints the median, 90th percentile and minimum per case. Arrays measure the preprocessing itself; files add reading and decoding (a big JPEG is decoded
-at reduced scale). The goal: well under 5 ms for a photo-sized array, since one image's
-inference including preprocessing must take at most 10 ms.
+Prints the median, 90th percentile and minimum per case, with OpenCV held to ``--threads``
+threads (default 1: the image-to-path goal is one thread), the process's CPU time per call and
+its page faults per call. Arrays measure the preprocessing itself; files add reading and
+decoding (a big JPEG is decoded at reduced scale). The goal (issue 13): image to network path
+at most 1.0 ms for a 28 x 28 array and 3 ms for a 480 px PNG, network and roll-out included
+(~0.5 ms), so preprocessing must take about 0.5 ms and 2.5 ms.
+
+With the A/B (default), each case also runs "old": the plain computations that preprocessing's
+exact short cuts replace (``cv2.medianBlur`` always, ``np.median``, boxes from ``any``, the
+re-stroke on the whole canvas, NumPy's block mean, minimum and maximum over ``axis=(1, 3)``:
+:func:`reference_steps`), alternating with
+"new" in rounds, and prints both medians and old / new. Both give the same bits
+(``tests/handwriting/test_preprocess_exact.py``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import resource
 import sys
 import tempfile
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import cv2
@@ -22,7 +36,7 @@ from PIL import Image
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.timing import times_ms  # noqa: E402
-from handwriting import images as I  # noqa: E402
+from handwriting import image_files as F, images as I, ink as K  # noqa: E402
 
 
 def digit_photo(h: int, w: int, seed: int = 0) -> np.ndarray:
@@ -48,11 +62,56 @@ def median_ms(fn, repeat: int) -> tuple[float, float, float]:
     return float(np.median(a)), float(np.quantile(a, 0.9)), float(a.min())
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=100, help="runs per case (default 100)")
-    args = ap.parse_args(argv)
-    print(f"OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads; {os.cpu_count()} CPUs; repeat {args.repeat}")
+def _box_any(mask: np.ndarray) -> tuple[int, int, int, int]:
+    cols, rows = np.flatnonzero(mask.any(axis=0)), np.flatnonzero(mask.any(axis=1))
+    return int(cols[0]), int(rows[0]), int(cols[-1] + 1), int(rows[-1] + 1)
+
+
+def _blocks(a: np.ndarray, k: int) -> np.ndarray:
+    return a.reshape(a.shape[0] // k, k, a.shape[1] // k, k)
+
+
+@contextlib.contextmanager
+def reference_steps() -> Iterator[None]:
+    """Preprocessing with the plain computations its exact short cuts replace (the old way)."""
+    saved = [(K, "_median_blur"), (K, "_box"), (I, "_box"), (I, "_restroke"), (F, "_block_min_max")]
+    saved += [(mod, name) for mod in (F, K) for name in ("_median",)] + [(F, "_block_mean"), (I, "_block_mean")]
+    before = [getattr(mod, name) for mod, name in saved]
+    K._median_blur = cv2.medianBlur
+    K._median = F._median = lambda v: float(np.median(v))
+    K._box = I._box = _box_any
+    I._restroke = I._restroke_full
+    F._block_mean = I._block_mean = lambda a, k: _blocks(a, k).mean(axis=(1, 3))
+    F._block_min_max = lambda a, k: (_blocks(a, k).min(axis=(1, 3)), _blocks(a, k).max(axis=(1, 3)))
+    try:
+        yield
+    finally:
+        for (mod, name), fn in zip(saved, before):
+            setattr(mod, name, fn)
+
+
+def cpu_and_faults(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
+    """CPU time (user + sys, ms) and minor page faults per call."""
+    r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.process_time()
+    for _ in range(repeat):
+        fn()
+    r1, t1 = resource.getrusage(resource.RUSAGE_SELF), time.process_time()
+    return (t1 - t0) * 1e3 / repeat, (r1.ru_minflt - r0.ru_minflt) / repeat
+
+
+def ab_ms(fn: Callable[[], object], repeat: int, rounds: int = 5) -> tuple[float, float]:
+    """Median ms of ``fn`` the old way (:func:`reference_steps`) and the new way, in alternating rounds."""
+    old: list[float] = []
+    new: list[float] = []
+    for _ in range(rounds):
+        with reference_steps():
+            old += times_ms(fn, max(2, repeat // rounds), warmup=1)
+        new += times_ms(fn, max(2, repeat // rounds), warmup=1)
+    return float(np.median(old)), float(np.median(new))
+
+
+def cases(tmp: Path) -> dict[str, object]:
+    """The benched inputs by name: arrays, then files written to ``tmp``."""
     mnist_like = cv2.resize(
         255 - cv2.cvtColor(digit_photo(280, 280), cv2.COLOR_RGB2GRAY), (28, 28), interpolation=cv2.INTER_AREA
     )
@@ -62,26 +121,44 @@ def main(argv: list[str] | None = None) -> int:
         "array 1280 x 960 RGB (photo)": digit_photo(960, 1280),
         "array 4032 x 3024 RGB (12 MP photo)": digit_photo(3024, 4032),
     }
-    rows = []
-    for name, arr in arrays.items():
-        rows.append((name, *median_ms(lambda a=arr: I.preprocess(a), args.repeat)))
+    out: dict[str, object] = dict(arrays)
     example = Path(__file__).resolve().parents[1] / "examples" / "digit3.png"
+    if example.exists():
+        out["file examples/digit3.png (400 x 400 grey PNG)"] = example
+    for (h, w), label in (((960, 1280), "photo"), ((3024, 4032), "12 MP photo")):
+        p = tmp / f"photo_{w}x{h}.jpg"
+        Image.fromarray(arrays[f"array {w} x {h} RGB ({label})"]).save(p, quality=90)
+        out[f"file {w} x {h} JPEG (read + preprocess)"] = p
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=100, help="runs per case (default 100; files a quarter)")
+    ap.add_argument("--threads", type=int, default=1, help="OpenCV threads (default 1)")
+    ap.add_argument("--no-ab", action="store_true", help="skip the old-way runs")
+    args = ap.parse_args(argv)
+    cv2.setNumThreads(args.threads)
+    print(
+        f"OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads; {os.cpu_count()} CPUs; repeat {args.repeat}; "
+        f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
+    )
     with tempfile.TemporaryDirectory() as tmp:
-        files = {}
-        if example.exists():
-            files["file examples/digit3.png (400 x 400 grey PNG)"] = example
-        for (h, w), q in (((960, 1280), 90), ((3024, 4032), 90)):
-            p = Path(tmp) / f"photo_{w}x{h}.jpg"
-            Image.fromarray(arrays[f"array {w} x {h} RGB ({'photo' if w == 1280 else '12 MP photo'})"]).save(
-                p, quality=q
-            )
-            files[f"file {w} x {h} JPEG (read + preprocess)"] = p
-        for name, p in files.items():
-            rows.append((name, *median_ms(lambda p=p: I.preprocess(p), max(10, args.repeat // 4))))
+        rows = []
+        for name, src in cases(Path(tmp)).items():
+            n = args.repeat if isinstance(src, np.ndarray) else max(10, args.repeat // 4)
+            fn = lambda src=src: I.preprocess(src)  # noqa: E731
+            med, p90, best = median_ms(fn, n)
+            cpu, faults = cpu_and_faults(fn, max(5, n // 4))
+            old, new = (np.nan, np.nan) if args.no_ab else ab_ms(fn, n)
+            rows.append((name, med, p90, best, cpu, faults, old, new))
     width = max(len(r[0]) for r in rows)
-    print(f"{'case'.ljust(width)}  median ms    p90 ms    min ms")
-    for name, med, p90, best in rows:
-        print(f"{name.ljust(width)}  {med:9.2f}  {p90:8.2f}  {best:8.2f}")
+    print(f"{'case'.ljust(width)}  median ms    p90 ms    min ms    CPU ms  faults   old ms   new ms  old/new")
+    for name, med, p90, best, cpu, faults, old, new in rows:
+        print(
+            f"{name.ljust(width)}  {med:9.2f}  {p90:8.2f}  {best:8.2f}  {cpu:8.2f}  {faults:6.0f}  "
+            f"{old:7.2f}  {new:7.2f}  {old / new:6.2f}x"
+        )
     print("(min: the least-disturbed run; on a shared machine the median includes other work)")
     return 0
 

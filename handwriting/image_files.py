@@ -321,6 +321,64 @@ def _halve(a: np.ndarray, limit: int | None) -> tuple[np.ndarray, int]:
     return a, n
 
 
+def _median(v: np.ndarray) -> float:
+    """``float(np.median(v))`` of a 1-D float32 array, bit for bit (its partition alone: ~4x faster)."""
+    h = v.size // 2
+    if v.size % 2:
+        return float(np.partition(v, h)[h])
+    p = np.partition(v, (h - 1, h))
+    return float(p[h - 1] + p[h]) * 0.5  # the float32 sum, halved: np.median's mean of the two
+
+
+def _pairwise_sum(parts: list[np.ndarray]) -> np.ndarray:
+    """The element-wise float sum of ``parts`` (at most 128) in NumPy's pairwise order for a
+    reduction over that many elements: in turn below 8, else 8 running sums added as a tree,
+    then the rest in turn."""
+    if len(parts) < 8:
+        out = parts[0].copy()
+        for p in parts[1:]:
+            out += p
+        return out
+    acc = [p.copy() for p in parts[:8]]
+    i = 8
+    while i + 8 <= len(parts):
+        for j in range(8):
+            acc[j] += parts[i + j]
+        i += 8
+    out = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    for p in parts[i:]:
+        out += p
+    return out
+
+
+def _block_mean(a: np.ndarray, k: int) -> np.ndarray:
+    """Means of the k x k blocks of float32 ``a`` (h and w multiples of k): bit for bit
+    ``a.reshape(h / k, k, w / k, k).mean(axis=(1, 3))`` as NumPy computes it for at least 2 x 2
+    blocks (each block row summed in NumPy's pairwise order, the k row sums added in turn, the
+    total divided by k * k), without its reduction machinery, which is slow over short axes
+    (4-40x)."""
+    h, w = a.shape
+    if k > 128:
+        return a.reshape(h // k, k, w // k, k).mean(axis=(1, 3))
+    r = a.reshape(h // k, k, w // k, k)
+    rows = [_pairwise_sum([r[:, i, :, j] for j in range(k)]) for i in range(k)]
+    total = rows[0]
+    for row in rows[1:]:
+        total += row
+    return total / np.float32(k * k)
+
+
+def _block_min_max(a: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Least and greatest value of each k x k block of ``a`` (h and w multiples of k)."""
+    h, w = a.shape
+    r = a.reshape(h // k, k, w // k, k)
+    cols_lo, cols_hi = r[..., 0].copy(), r[..., 0].copy()  # (h / k, k, w / k): over each block's columns
+    for j in range(1, k):
+        np.minimum(cols_lo, r[..., j], out=cols_lo)
+        np.maximum(cols_hi, r[..., j], out=cols_hi)
+    return cols_lo.min(axis=1), cols_hi.max(axis=1)
+
+
 def _ink_window(
     grey: np.ndarray, alpha: np.ndarray | None, full: float, work_size: int, min_contrast: float
 ) -> tuple[int, int, int, int] | None:
@@ -346,9 +404,11 @@ def _ink_window(
         g = g * a + (1.0 - a)
         if float(np.ptp(g)) < min_contrast:
             g = 1.0 - a
-    blocks = g.reshape(hh // f, f, ww // f, f)
-    lo, hi = blocks.min(axis=(1, 3)), blocks.max(axis=(1, 3))
-    level = float(np.median(blocks.mean(axis=(1, 3))))
+    lo, hi = _block_min_max(g, f)
+    if hh // f >= 2 and ww // f >= 2:
+        level = _median(_block_mean(g, f).ravel())
+    else:  # a single row or column of blocks: NumPy sums those in another order
+        level = float(np.median(g.reshape(hh // f, f, ww // f, f).mean(axis=(1, 3))))
     dev = np.maximum(level - lo, hi - level)
     top = float(dev.max())
     if top < min_contrast:

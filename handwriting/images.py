@@ -49,7 +49,7 @@ import numpy as np
 
 from handwriting.affine import invert_affine, map_points
 from handwriting.errors import BlankImageError
-from handwriting.image_files import decode, read_image, to_grey
+from handwriting.image_files import _block_mean, decode, read_image, to_grey
 from handwriting.image_settings import (
     DEFAULT_SETTINGS,
     DIGIT_HEIGHT_PX,
@@ -155,18 +155,6 @@ def _restroke(canvas_mask: np.ndarray, radius: float, k: int) -> np.ndarray:
     out = np.zeros((C // k, C // k), dtype=np.float32)
     out[by0 // k : by1 // k, bx0 // k : bx1 // k] = _block_mean(np.clip(reach - dist, 0.0, 1.0), k)
     return out
-
-
-def _block_mean(a: np.ndarray, k: int) -> np.ndarray:
-    """Means of ``a``'s k x k blocks (float32), ``a.reshape(h/k, k, w/k, k).mean(axis=(1, 3))`` bit for
-    bit: for k = 4 in NumPy's own order (each block row summed left to right, the four row
-    sums added top to bottom), without its reduction machinery (~4x faster)."""
-    h, w = a.shape
-    r = a.reshape(h // k, k, w // k, k)
-    if k != 4:
-        return r.mean(axis=(1, 3))
-    rows = [r[:, i, :, 0] + r[:, i, :, 1] + r[:, i, :, 2] + r[:, i, :, 3] for i in range(4)]
-    return (rows[0] + rows[1] + rows[2] + rows[3]) * np.float32(1.0 / 16.0)
 
 
 def _restroke_full(canvas_mask: np.ndarray, radius: float, k: int) -> np.ndarray:

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from handwriting.errors import BlankImageError
-from handwriting.image_files import decode, to_grey
+from handwriting.image_files import _median, decode, to_grey
 from handwriting.image_settings import DEFAULT_SETTINGS, ImageSource, Polarity, PreprocessSettings
 
 __all__ = ["Ink", "find_ink", "ink_mask", "medial_ridge", "stroke_width", "medial_axis_points"]
@@ -151,15 +151,6 @@ def medial_ridge(dt: np.ndarray, tol: float = 0.5, prune: float = 0.4) -> tuple[
 
 
 _SQUARE3 = np.ones((3, 3), np.uint8)
-
-
-def _median(v: np.ndarray) -> float:
-    """``float(np.median(v))`` of a 1-D float32 array, bit for bit (its partition alone: ~4x faster)."""
-    h = v.size // 2
-    if v.size % 2:
-        return float(np.partition(v, h)[h])
-    p = np.partition(v, (h - 1, h))
-    return float(p[h - 1] + p[h]) * 0.5  # the float32 sum, halved: np.median's mean of the two
 
 
 def medial_axis_points(

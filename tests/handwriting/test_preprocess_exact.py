@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from handwriting import images as I, ink as K
+from handwriting import image_files as F, images as I, ink as K
 
 
 @pytest.fixture
@@ -26,7 +26,7 @@ def strokes(rng: np.random.Generator, size: int, n: int, margin: int) -> np.ndar
 def test_median_is_numpys(rng):
     for n in [1, 2, 3, 4, 5, 100, 101, 999, 1000]:
         for v in (rng.random(n, dtype=np.float32) * 7, (rng.integers(0, 9, n) * 1.4).astype(np.float32)):
-            assert K._median(v) == float(np.median(v)), n
+            assert F._median(v) == float(np.median(v)), n
 
 
 def test_median_blur_is_opencvs(rng):
@@ -46,15 +46,19 @@ def test_median_blur_is_opencvs(rng):
     assert skipped > 10  # the short cut was taken
 
 
-@pytest.mark.parametrize("k", [4, 2, 3])
-def test_block_mean_is_numpys(rng, k):
-    for n in (10, 40):
-        a = np.clip(np.float32(4.3) - rng.random((n * k, n * k), dtype=np.float32) * 6, 0, 1)
+@pytest.mark.parametrize("k", [1, 2, 3, 4, 7, 8, 9, 16, 17])
+def test_block_mean_min_max_are_numpys(rng, k):
+    for rows, cols in ((10, 10), (2, 31), (40, 40), (7, 3)):
+        a = np.clip(np.float32(4.3) - rng.random((rows * k, cols * k), dtype=np.float32) * 6, 0, 1)
         a[rng.random(a.shape) < 0.3] = 0
-        ref = a.reshape(n, k, n, k).mean(axis=(1, 3))
-        out = I._block_mean(a, k)
+        blocks = a.reshape(rows, k, cols, k)
+        ref = blocks.mean(axis=(1, 3))
+        out = F._block_mean(a, k)
         assert out.dtype == ref.dtype
         np.testing.assert_array_equal(out, ref)
+        lo, hi = F._block_min_max(a, k)
+        np.testing.assert_array_equal(lo, blocks.min(axis=(1, 3)))
+        np.testing.assert_array_equal(hi, blocks.max(axis=(1, 3)))
 
 
 @pytest.mark.parametrize("radius", [4.0, 1.5, 6.0])
