@@ -349,7 +349,7 @@ def _jerk_check(
     r4 /= j_max
     rj_all = r4.max(axis=0)
     k = np.unravel_index(int(np.argmax(rj_all)), rj_all.shape)
-    m = int(np.argmax(r4[(slice(None), *k)]))  # the first side with the largest jerk
+    m = int(np.argmax(r4[:, k[0], k[1]]))  # the first side with the largest jerk
     shape, law_part = shapes[m // 2], laws[m % 2]
     rj = rj_all.max(axis=1)
     stretch = np.maximum(np.maximum(rv / target, np.sqrt(ra / target)), np.cbrt(rj / target))
