@@ -369,14 +369,12 @@ def _block_mean(a: np.ndarray, k: int) -> np.ndarray:
 
 
 def _block_min_max(a: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Least and greatest value of each k x k block of ``a`` (h and w multiples of k)."""
-    h, w = a.shape
-    r = a.reshape(h // k, k, w // k, k)
-    cols_lo, cols_hi = r[..., 0].copy(), r[..., 0].copy()  # (h / k, k, w / k): over each block's columns
-    for j in range(1, k):
-        np.minimum(cols_lo, r[..., j], out=cols_lo)
-        np.maximum(cols_hi, r[..., j], out=cols_hi)
-    return cols_lo.min(axis=1), cols_hi.max(axis=1)
+    """Least and greatest value of each k x k block of float32 ``a`` (h and w multiples of k): an
+    erosion and a dilation whose k x k window starts at each pixel, read at the blocks' corners."""
+    square = np.ones((k, k), np.uint8)
+    lo = cv2.erode(a, square, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)[::k, ::k]
+    hi = cv2.dilate(a, square, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)[::k, ::k]
+    return lo, hi
 
 
 def _ink_window(
