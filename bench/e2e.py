@@ -248,6 +248,7 @@ def _median_ms(fn, repeat: int) -> tuple[float, float]:
 
 def image_to_path(repeat: int, tmp: Path) -> dict[str, float]:
     """Preprocess + network + roll-out, NumPy network and torch network, one thread."""
+    import cv2
     import numpy as np
     import torch
     from PIL import Image
@@ -259,6 +260,7 @@ def image_to_path(repeat: int, tmp: Path) -> dict[str, float]:
 
     _single_threaded()
     torch.set_num_threads(1)
+    cv2.setNumThreads(1)  # preprocessing on one thread too, as the goal says (OpenCV's default: every core)
     fast, slow = handwriting.load_model(), load_torch_model()
     img8 = (np.clip(make_dataset("s-mnist", per_digit=1, seed=5).images[3], 0, 1) * 255).astype(np.uint8)
     png = tmp / "digit480.png"
