@@ -2,13 +2,14 @@
 
     python bench/plan.py [--repeats 5] [--robots iiwa,panda,ur5e] [--height-mm 40] [--no-compare]
     python bench/plan.py --ab {local,smoothing,solver} [--repeats 3]
-    python bench/plan.py --baseline REV [--pairs 3] [--repeats 3]
+    python bench/plan.py --baseline REV [--repeats 3]
 
 Issue 13's goal, printed per robot with PASS/FAIL: ik + retime of the shipped (jerk-limited)
 plan of one digit, the median over the digits 0-9 of each digit's median, at most 40 ms.
-``--baseline REV``: the same figure for REV's ``planners/`` (``git archive``; the rest of this
-tree) and for this tree, in fresh worker processes taken in turn ``--pairs`` times, with the
-ratio and a digest of every plan's joint samples (the same digest: the same plans).
+``--baseline REV``: the same figure for REV's ``planners/`` (``git archive``, imported as
+``planners_baseline``; the rest of this tree) and for this tree in one process, plan by plan
+in turn, with the ratios and a digest of every plan's joint samples (the same digest: the
+same plans).
 
 Jerk limit (the default plan) against TOPP-RA's jerk-free plan (``--no-jerk-limit``), side by
 side per robot: the planning time (ik + retime) of both, the duration ratio (jerk-limited /
@@ -31,8 +32,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import hashlib
-import json
+import importlib
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -43,8 +45,6 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-if os.environ.get("PLAN_BENCH_PLANNERS"):  # a --baseline worker: another tree's planners/ first
-    sys.path.insert(0, os.environ["PLAN_BENCH_PLANNERS"])
 GOAL_MS = 40.0
 
 import numpy as np  # noqa: E402
@@ -254,55 +254,67 @@ def _goal_line(name: str, per_digit_s: list[float]) -> str:
     )
 
 
-def _worker(name: str, digits: list[np.ndarray], repeats: int) -> dict:
-    """One tree's figures for ``--baseline``: per digit the median wall ik + retime and CPU of a
-    whole plan (s), and a digest of every plan's joint samples at 100 Hz."""
-    import planners
-
-    root = os.environ.get("PLAN_BENCH_PLANNERS")
-    if root and not planners.__file__.startswith(root):
-        raise SystemExit(f"bench/plan.py: the worker imported {planners.__file__}, not {root}'s planners")
-    planner = Planner(get_robot(name))
-    planner.plan([digits[0]])
-    wall, cpu = [], []
-    digest = hashlib.sha256()
-    for stroke in digits:
-        w, c = [], []
-        for _ in range(repeats):
-            c0 = time.process_time()
-            plan = planner.plan([stroke])
-            c.append(time.process_time() - c0)
-            w.append(plan.timings["ik"] + plan.timings["retime"])
-        wall.append(statistics.median(w))
-        cpu.append(statistics.median(c))
-        traj = plan.trajectory
-        digest.update(np.hstack(traj.sample(sample_times(traj.duration, 100.0))).tobytes())
-    return {"wall": wall, "cpu": cpu, "digest": digest.hexdigest()[:16]}
+def _baseline_planner(rev: str, folder: str) -> type:
+    """``rev``'s planners/ (``git archive``) as the package ``planners_baseline`` under
+    ``folder`` (its own imports renamed), and its Planner class (robots/ is this tree's)."""
+    tar = subprocess.run(["git", "-C", str(REPO), "archive", rev, "planners"], check=True, capture_output=True)
+    subprocess.run(["tar", "-x", "-C", folder], input=tar.stdout, check=True)
+    pkg = Path(folder) / "planners_baseline"
+    (Path(folder) / "planners").rename(pkg)
+    for f in pkg.glob("*.py"):
+        f.write_text(re.sub(r"\bplanners(?=[. ])", "planners_baseline", f.read_text()))
+    sys.path.insert(0, folder)
+    module = importlib.import_module("planners_baseline.planner")
+    if module.retime.__module__ != "planners_baseline.retime":
+        raise SystemExit(f"bench/plan.py: {rev}'s planner uses {module.retime.__module__}, not its own retime")
+    return module.Planner
 
 
-def _baseline(rev: str, names: list[str], repeats: int, pairs: int) -> None:
-    """This tree against ``rev``'s planners/, fresh workers in turn (see the module docstring)."""
-    with tempfile.TemporaryDirectory(prefix="plan-baseline-") as old:
-        tar = subprocess.run(["git", "-C", str(REPO), "archive", rev, "planners"], check=True, capture_output=True)
-        subprocess.run(["tar", "-x", "-C", old], input=tar.stdout, check=True)
-        print(f"baseline {rev} planners/ against this tree; {pairs} pairs in turn, {repeats} repeats a digit")
+def _timed(planner, stroke: np.ndarray, digest) -> tuple[float, float]:
+    """Wall ik + retime and CPU of one whole plan (s); its joint samples at 100 Hz into ``digest``."""
+    c0 = time.process_time()
+    plan = planner.plan([stroke])
+    cpu = time.process_time() - c0
+    traj = plan.trajectory
+    digest.update(np.hstack(traj.sample(sample_times(traj.duration, 100.0))).tobytes())
+    return plan.timings["ik"] + plan.timings["retime"], cpu
+
+
+def _baseline(rev: str, names: list[str], digits: list[np.ndarray], repeats: int) -> None:
+    """This tree's planner against ``rev``'s in one process, plan by plan in turn (the order
+    swapped every repeat), per robot: the goal figure of both, CPU medians, the ratios and a
+    digest of every plan's joint samples (the same digest: the same plans)."""
+    with tempfile.TemporaryDirectory(prefix="plan-baseline-") as folder:
+        old_planner = _baseline_planner(rev, folder)
+        print(f"baseline {rev}'s planners/ against this tree, plan by plan in turn, {repeats} repeats a digit")
         for name in names:
-            runs: dict[str, list[dict]] = {"this tree": [], rev: []}
-            for _ in range(pairs):
-                for label, root in (("this tree", ""), (rev, old)):
-                    env = {**os.environ, "PLAN_BENCH_PLANNERS": root}
-                    cmd = [sys.executable, __file__, "--worker", "--robots", name, "--repeats", str(repeats)]
-                    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
-                    runs[label].append(json.loads(out.splitlines()[-1]))
+            spec = get_robot(name)
+            kinds = {"this tree": Planner(spec), rev: old_planner(spec)}
+            wall: dict[str, list[list[float]]] = {k: [] for k in kinds}
+            cpu: dict[str, list[float]] = {k: [] for k in kinds}
+            digest = {k: hashlib.sha256() for k in kinds}
+            for p in kinds.values():
+                p.plan([digits[0]])
+            for stroke in digits:
+                for k in kinds:
+                    wall[k].append([])
+                for r in range(repeats):
+                    for k in list(kinds)[:: 1 if r % 2 == 0 else -1]:
+                        w, c = _timed(kinds[k], stroke, digest[k] if r == 0 else hashlib.sha256())
+                        wall[k][-1].append(w)
+                        cpu[k].append(c)
             med = {}
-            for label, rs in runs.items():
-                per_digit = [statistics.median(r["wall"][d] for r in rs) for d in range(len(rs[0]["wall"]))]
-                cpu = statistics.median(c for r in rs for c in r["cpu"])
-                med[label] = statistics.median(per_digit)
-                digests = sorted({r["digest"] for r in rs})
-                print(f"{name} {label}: CPU of a whole plan median {1000 * cpu:.1f} ms; digest {','.join(digests)}")
+            for k in kinds:
+                per_digit = [statistics.median(w) for w in wall[k]]
+                med[k] = (statistics.median(per_digit), statistics.median(cpu[k]))
+                print(
+                    f"{name} {k}: CPU of a whole plan median {1000 * med[k][1]:.1f} ms; digest {digest[k].hexdigest()[:16]}"
+                )
                 print(_goal_line(name, per_digit))
-            print(f"  {rev} / this tree: {med[rev] / med['this tree']:.2f}x (load average {os.getloadavg()[0]:.1f})")
+            print(
+                f"  {rev} / this tree: wall ik+retime {med[rev][0] / med['this tree'][0]:.2f}x, CPU "
+                f"{med[rev][1] / med['this tree'][1]:.2f}x (load average {os.getloadavg()[0]:.1f})"
+            )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -319,16 +331,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--local-ab", action="store_const", const="local", dest="ab", help="the same as --ab local")
     ap.add_argument("--baseline", metavar="REV", help="this tree against REV's planners/ (see above)")
-    ap.add_argument("--pairs", type=int, default=3, help="--baseline: worker pairs per robot")
-    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     digits = [digit_trajectory(d, rng) for d in range(10)]
-    if args.worker:
-        print(json.dumps(_worker(args.robots, digits, args.repeats)))
-        return 0
     if args.baseline:
-        _baseline(args.baseline, args.robots.split(","), args.repeats, args.pairs)
+        _baseline(args.baseline, args.robots.split(","), digits, args.repeats)
         return 0
     if args.ab:
         _ab(args.ab, args.robots.split(","), digits, args.repeats)
