@@ -69,3 +69,36 @@ def test_restroke_on_the_ink_is_restroke_of_the_canvas(rng, radius):
         if not mask.any():
             continue
         np.testing.assert_array_equal(I._restroke(mask, radius, 4), I._restroke_full(mask, radius, 4))
+
+
+def test_preprocessing_is_the_plain_computations_bit_for_bit():
+    """Whole images through preprocess_details and preprocess_digits, against the same run with
+    the plain computations (bench/preprocess.py's ``reference_steps``): small arrays, the
+    examples (scans, photographs, a number) and photos larger than the work size."""
+    from pathlib import Path
+
+    from bench.preprocess import digit_photo, reference_steps
+    from handwriting.datasets import make_dataset
+    from handwriting.segment import preprocess_digits
+
+    digits = np.concatenate([make_dataset(v, per_digit=1, seed=3).images for v in ("s-mnist", "human")])
+    examples = sorted(Path(__file__).resolve().parents[2].glob("examples/**/*.[pj][np]g"))
+    sources = [(np.clip(d, 0, 1) * 255).astype(np.uint8)[6:34, 6:34] for d in digits[::2]]
+    sources += examples[:8] + [digit_photo(600, 600), digit_photo(960, 1280), digit_photo(100, 300)]
+    assert len(examples) >= 8
+
+    def run() -> list:
+        out = []
+        for src in sources:
+            for d in [I.preprocess_details(src), *preprocess_digits(src)]:
+                out.append((d.image, d.transform, d.polarity, d.stroke_width_px, d.ink_bbox))
+        return out
+
+    new = run()
+    with reference_steps():
+        old = run()
+    assert len(new) == len(old)
+    for a, b in zip(new, old):
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+        assert a[2:] == b[2:]
