@@ -127,9 +127,9 @@ def _median_blur(u8: np.ndarray, k: int) -> np.ndarray:
     the median's) is several times cheaper than the median itself. Otherwise the filter runs.
     """
     level = int(np.argmax(cv2.calcHist([u8], [0], None, [256], [0, 256])))
-    same = cv2.compare(u8, level, cv2.CMP_EQ)
+    same = np.equal(u8, level).view(np.uint8)
     count = cv2.boxFilter(same, cv2.CV_32S, (k, k), normalize=False, borderType=cv2.BORDER_REPLICATE)
-    if int(count.min()) > 255 * (k * k // 2):  # ``same`` is 255 on the level: > half of k * k pixels
+    if int(count.min()) > k * k // 2:  # more than half of every window's k * k pixels
         return np.full_like(u8, level)
     return cv2.medianBlur(u8, k)
 
@@ -141,8 +141,7 @@ def medial_ridge(dt: np.ndarray, tol: float = 0.5, prune: float = 0.4) -> tuple[
     Ridge pixels closer to the edge than ``prune`` times that median (noise spurs) are dropped.
     """
     mx = cv2.dilate(dt, _SQUARE3)
-    mx -= tol
-    ridge = (dt > 0) & (dt >= mx)
+    ridge = (dt > 0) & (dt >= mx - tol)
     vals = dt[ridge]
     if vals.size == 0:
         return ridge, 0.0
