@@ -11,6 +11,7 @@ path's box, and the points a pen drew along (:func:`medial_axis_points`, on a ne
 from __future__ import annotations
 
 import functools
+import threading
 from dataclasses import dataclass
 
 import cv2
@@ -73,6 +74,22 @@ def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
     if bw == 0:
         raise ValueError("no ink to box")
     return x, y, x + bw, y + bh
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch(name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+    """An array for a temporary of :func:`find_ink` (contents undefined), kept per thread from one
+    image to the next when at most a work image's size: glibc hands image-sized blocks back to
+    the kernel when they are freed, and each page costs a fault when the next image touches it."""
+    pool = _SCRATCH.__dict__
+    a = pool.get(name)
+    if a is None or a.shape != shape or a.dtype != dtype:
+        a = np.empty(shape, dtype)
+        if a.size <= 512 * 512:
+            pool[name] = a
+    return a
 
 
 def _odd(n: float) -> int:
@@ -240,7 +257,8 @@ def _medial(mask: np.ndarray) -> tuple[float, tuple[float, float, float, float]]
 
 def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
     h, w = g.shape
-    gs = cv2.GaussianBlur(g, (0, 0), 0.8 if max(h, w) >= 96 else 0.5, borderType=cv2.BORDER_REPLICATE)
+    sigma = 0.8 if max(h, w) >= 96 else 0.5
+    gs = cv2.GaussianBlur(g, (0, 0), sigma, dst=_scratch("blur", g.shape, np.float32), borderType=cv2.BORDER_REPLICATE)
     small = _shrink(gs)
 
     # Polarity: which way does the ink stand out from the (median-estimated) paper?
@@ -275,8 +293,8 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
         raise BlankImageError(
             f"image {name} is blank: no ink stands out from the paper (contrast {level:.2f}, needs {s.min_contrast:g})"
         )
-    u8 = cv2.convertScaleAbs(ink, alpha=255.0 / level)
-    otsu, _ = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    u8 = cv2.convertScaleAbs(ink, dst=_scratch("u8", ink.shape, np.uint8), alpha=255.0 / level)
+    otsu, _ = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU, dst=_scratch("otsu", u8.shape, np.uint8))
     t8 = int(np.clip(otsu, 0.3 * 255, 0.6 * 255))
     _, mask = cv2.threshold(u8, t8, 1, cv2.THRESH_BINARY, dst=u8)
 
@@ -286,7 +304,7 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
         raise BlankImageError(f"image {name} holds no ink")
     areas = np.bincount(labels[mask.view(bool)], minlength=n)[1:]  # the ink's labels only: 5x faster, same counts
     biggest = 1 + int(np.argmax(areas))
-    bx0, by0, bx1, by1 = _box(labels == biggest)
+    bx0, by0, bx1, by1 = _box(np.equal(labels, biggest, out=_scratch("big", labels.shape, np.bool_)))
     bw, bh = bx1 - bx0, by1 - by0
     if max(bw, bh) < max(3.0, 0.02 * max(h, w)):
         raise BlankImageError(f"image {name} holds only specks of ink (largest {bw} x {bh} px of {w} x {h}), no digit")

@@ -102,3 +102,27 @@ def test_preprocessing_is_the_plain_computations_bit_for_bit():
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[1], b[1])
         assert a[2:] == b[2:]
+
+
+def test_find_ink_scratch_is_per_thread_and_never_returned():
+    """find_ink's reused temporaries: an Ink stays as it was when the next image is read, and
+    images preprocessed in two threads at once give what they give one after the other."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from handwriting.datasets import make_dataset
+    from handwriting.image_files import decode, to_grey
+    from handwriting.image_settings import DEFAULT_SETTINGS as s
+
+    images = [(np.clip(d, 0, 1) * 255).astype(np.uint8) for d in make_dataset("human", per_digit=1, seed=5).images]
+    grey = [to_grey(decode(im, s, s.work_size), s, s.work_size)[0] for im in images[:2]]
+    first = K.find_ink(grey[0], s, "a")
+    kept = first.ink.copy(), first.labels.copy()
+    K.find_ink(grey[1], s, "b")
+    np.testing.assert_array_equal(first.ink, kept[0])
+    np.testing.assert_array_equal(first.labels, kept[1])
+
+    alone = [I.preprocess(im) for im in images]
+    with ThreadPoolExecutor(2) as pool:
+        together = list(pool.map(I.preprocess, images * 3))
+    for i, out in enumerate(together):
+        np.testing.assert_array_equal(out, alone[i % len(images)])
