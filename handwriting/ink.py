@@ -139,9 +139,10 @@ def _median_blur(u8: np.ndarray, k: int) -> np.ndarray:
     """``cv2.medianBlur(u8, k)`` bit for bit, skipping the filter where it is known in advance.
 
     The median of a window in which one level fills more than half of the pixels is that level.
-    Clean pages (a scan, a drawn or synthetic digit, MNIST) have one paper level that does so
-    in every window: counting it per window (a box filter over the same replicated border as
-    the median's) is several times cheaper than the median itself. Otherwise the filter runs.
+    Clean pages (a scan, a drawn or synthetic page) have one paper level that does so in every
+    window: counting it per window (a box filter over the same replicated border as the
+    median's) is several times cheaper than the median itself. Otherwise (noisy photos, a
+    small digit that fills much of its window) the filter runs.
     """
     level = int(np.argmax(cv2.calcHist([u8], [0], None, [256], [0, 256])))
     same = np.equal(u8, level).view(np.uint8)
