@@ -25,6 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 
@@ -125,6 +126,7 @@ def main() -> None:
     from handwriting.pipeline import _single_threaded
 
     _single_threaded()
+    cv2.setNumThreads(1)  # the image-to-path goal is one thread (OpenCV's default: every core)
     fast, model = _load(args.model)
     ds = make_dataset("s-mnist", per_digit=1, seed=5)
     img8 = (np.clip(ds.images[3], 0, 1) * 255).astype(np.uint8)
