@@ -144,8 +144,12 @@ def _median_blur(u8: np.ndarray, k: int) -> np.ndarray:
     median's) is several times cheaper than the median itself. Otherwise (noisy photos, a
     small digit that fills much of its window) the filter runs.
     """
-    level = int(np.argmax(cv2.calcHist([u8], [0], None, [256], [0, 256])))
+    level = int(u8[0, 0])  # on a clean page a corner is paper
     same = np.equal(u8, level).view(np.uint8)
+    h, w = u8.shape
+    y0, x0 = (h - k) // 2, (w - k) // 2
+    if y0 >= 0 and x0 >= 0 and int(same[y0 : y0 + k, x0 : x0 + k].sum()) <= k * k // 2:
+        return cv2.medianBlur(u8, k)  # not even the middle window (inside the image) qualifies
     count = cv2.boxFilter(same, cv2.CV_32S, (k, k), normalize=False, borderType=cv2.BORDER_REPLICATE)
     if int(count.min()) > k * k // 2:  # more than half of every window's k * k pixels
         return np.full_like(u8, level)
