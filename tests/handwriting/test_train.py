@@ -236,6 +236,32 @@ def test_fast_max_filters_equal_torchs_bit_for_bit():
         _MaxPool2.apply(torch.zeros(1, 1, 5, 6))
 
 
+def test_first_convolution_gradient_is_conv2d_s_to_float_rounding():
+    """The CIMEDNet's first convolution: conv2d's forward bit for bit; its weight and bias
+    gradients (summed in another order) as close to a float64 computation as conv2d's own."""
+    from torch import nn
+
+    from handwriting.models import _FirstConv
+
+    g = torch.Generator().manual_seed(4)
+    conv = nn.Conv2d(1, 10, 5)
+    x, grad_out = torch.rand(64, 1, 40, 40, generator=g), torch.randn(64, 10, 36, 36, generator=g)
+    ref = nn.Conv2d(1, 10, 5).double()
+    ref.load_state_dict(conv.state_dict())
+    ref(x.double()).backward(grad_out.double())
+    y = _FirstConv.apply(x, conv.weight, conv.bias)
+    assert torch.equal(y, conv(x))
+    conv.zero_grad()
+    y.backward(grad_out)
+    for got, want in ((conv.weight.grad, ref.weight.grad), (conv.bias.grad, ref.bias.grad)):
+        assert float((got.double() - want).abs().max() / want.abs().max()) < 2e-5
+    xr = x.clone().requires_grad_(True)  # an input with a gradient gets conv2d's
+    _FirstConv.apply(xr, conv.weight, conv.bias).backward(grad_out)
+    xc = x.clone().requires_grad_(True)
+    conv(xc).backward(grad_out)
+    assert torch.equal(xr.grad, xc.grad)
+
+
 def test_single_augmentations_do_what_they_say():
     x = torch.zeros(64, 40, 40)
     x[:, 10:30, 19:21] = 1.0
