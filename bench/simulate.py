@@ -2,7 +2,7 @@
 
     python bench/simulate.py [--robots iiwa,panda,ur5e] [--digits 0-9] [--repeats 1]
                              [--controllers real,ideal] [--no-model-rotor-inertia]
-                             [--tip-speed M_S] [--height-mm MM] [--kp KP] [--no-record]
+                             [--tip-speed M_S] [--height-mm MM] [--kp KP] [--no-record] [--compare]
 
 Each robot is simulated with each controller of ``--controllers`` (``real``: the arm's real
 interface on its nominal model, :mod:`robots.control_params`; ``ideal``: exact inverse
@@ -23,6 +23,12 @@ are checked at the end and the runs that miss them listed (exit status 1).
 Unless ``--no-record``, every run is also replayed into ``recording.html`` and ``drawing.png``
 (in a temporary folder): their sizes and times are printed per robot (medians).
 It first prints the import time of the simulation and replay modules (Drake included).
+
+``--compare`` also runs every simulation on the reference diagram (``Simulator(reference=True)``:
+Drake's PID systems with their integrator state, the arm's collision geometry, the friction as a
+Python ``LeafSystem``, the plant's sampled output ports; the way before issue 13), alternating
+with this one, and prints per robot the medians of both real-time rates and their ratio, and
+whether every run gave the same joints, torques and contact forces bit for bit.
 """
 
 from __future__ import annotations
@@ -59,13 +65,45 @@ def _digits(text: str) -> list[int]:
     return [int(x) for x in text.split(",")]
 
 
+def _same(a, b) -> bool:
+    """Whether two runs logged the same joints, commanded torques and contact forces, bit for bit."""
+    return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("q", "tau_cmd", "contact_force"))
+
+
+def _rates(res) -> tuple[float, float]:
+    """A run's real-time rates: simulated time over the physics' wall and CPU time."""
+    return float(res.times[-1]) / res.wall_time_s, float(res.times[-1]) / max(res.cpu_time_s, 1e-9)
+
+
+def _compare(new: list[tuple[float, float]], old: list[tuple[float, float]], same: list[bool]) -> None:
+    """Print the reference diagram's and this one's median real-time rates (wall, CPU) and the ratio."""
+    med = statistics.median
+    (ow, oc), (nw, nc) = ((med(w for w, _ in r), med(c for _, c in r)) for r in (old, new))
+    print(
+        f"reference diagram {ow:.2f}x wall ({oc:.2f}x CPU) -> this one {nw:.2f}x wall ({nc:.2f}x CPU): "
+        f"{nw / ow:.2f}x wall, {nc / oc:.2f}x CPU (medians of {len(new)} alternating runs); "
+        f"the same results bit for bit in {sum(same)} of {len(same)} runs"
+    )
+
+
 def _bench_robot(
-    spec, settings: SimSettings, plans: dict, paths: dict, out_dir: Path | None, repeats: int
+    spec,
+    settings: SimSettings,
+    plans: dict,
+    paths: dict,
+    out_dir: Path | None,
+    repeats: int,
+    compare: bool = False,
 ) -> list[str]:
     """Simulate every plan of ``plans`` with ``settings``; print a row per digit and the
-    medians; return the runs that miss the thresholds."""
+    medians (with ``compare``, the reference diagram's too); return the runs that miss the
+    thresholds."""
     name = spec.name
     sim = Simulator(spec, settings)
+    ref = Simulator(spec, settings, reference=True) if compare else None
+    new_rates: list[tuple[float, float]] = []
+    old_rates: list[tuple[float, float]] = []
+    same: list[bool] = []
     ctrl = sim.describe()["controller"]
     print(
         f"{name} / {settings.controller}: {ctrl['name']}, simulator setup {sim.setup_time_s:.3f} s, "
@@ -85,6 +123,11 @@ def _bench_robot(
             res = sim.run(traj)
             walls.append(res.wall_time_s)
             cpus.append(res.cpu_time_s)
+            if ref is not None:
+                old = ref.run(traj)
+                same.append(_same(res, old))
+                new_rates.append(_rates(res))
+                old_rates.append(_rates(old))
         wall = statistics.median(walls)
         cpu = max(statistics.median(cpus), 1e-9)
         tm = time.perf_counter()
@@ -133,6 +176,8 @@ def _bench_robot(
         f"up contact {max(m.up_contact_fraction for m in ms):.5f}, joint max {max(m.joint_max_rad for m in ms):.2e} rad, "
         f"torque ratio {max(m.max_torque_ratio for m in ms):.3f}, saturated {max(m.saturated_fraction for m in ms):.4f}"
     )
+    if ref is not None:
+        _compare(new_rates, old_rates, same)
     if rec:
         print(
             f"recording.html: {med(r[0] for r in rec):.2f} MB, {med(r[4] for r in rec):.0f} frames, "
@@ -158,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
         help="the real controllers' nominal model without the rotor inertia too",
     )
     ap.add_argument("--no-jerk-limit", action="store_true", help="plan without the jerk limit (if the planner has one)")
+    ap.add_argument(
+        "--compare", action="store_true", help="also run the reference (pre-issue-13) diagram, alternating; print both"
+    )
     args = ap.parse_args(argv)
     print(f"import robots.simulate + robots.replay (pydrake, cv2): {_IMPORT_S:.2f} s")
     out_dir = Path(tempfile.mkdtemp(prefix="bench-simulate-"))
@@ -184,7 +232,9 @@ def main(argv: list[str] | None = None) -> int:
                 model_rotor_inertia=not args.no_model_rotor_inertia,
                 **gains,
             )
-            failures += _bench_robot(spec, settings, plans, paths, None if args.no_record else out_dir, args.repeats)
+            failures += _bench_robot(
+                spec, settings, plans, paths, None if args.no_record else out_dir, args.repeats, args.compare
+            )
     print()
     for f in out_dir.iterdir():
         f.unlink()

@@ -73,16 +73,31 @@ class CoulombFriction(LeafSystem):
             self._size, self._rows = out_map.shape[0], np.argmax(out_map, axis=0)
             if not np.array_equal(out_map, np.eye(self._size)[:, self._rows]):
                 raise ValueError("CoulombFriction's out_map must place each joint's torque in one row")
+        self._tau, self._out = np.zeros(n), np.zeros(self._size)
         self._state = self.DeclareVectorInputPort("state", 2 * n)
         self.DeclareVectorOutputPort("friction", self._size, self._calc)
 
-    def torque(self, v: np.ndarray) -> np.ndarray:
-        """The output (n, or out_map's rows) for the arm's joint velocities ``v`` (n,) rad/s."""
-        tau = self._a * np.tanh((v + self._o) * self._inv_w) + self._b
+    def torque(self, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The output (n, or out_map's rows) for the arm's joint velocities ``v`` (n,) rad/s,
+        written into ``out`` if given (zero where out_map places nothing).
+
+        Computed in place (once per physics step, so no temporaries): without ``out`` the array
+        returned is overwritten by the next call.
+        """
+        tau = self._tau
+        np.add(v, self._o, out=tau)
+        np.multiply(tau, self._inv_w, out=tau)
+        np.tanh(tau, out=tau)
+        np.multiply(tau, self._a, out=tau)
+        np.add(tau, self._b, out=tau)
+        if out is None:
+            if self._rows is None:
+                return tau
+            out = self._out
         if self._rows is None:
-            return tau
-        out = np.zeros(self._size)
-        out[self._rows] = tau
+            out[:] = tau
+        else:
+            out[self._rows] = tau
         return out
 
     def _calc(self, context, output: BasicVector) -> None:
@@ -199,11 +214,15 @@ def _add_inverse_dynamics(
     builder: DiagramBuilder, ctrl_plant: MultibodyPlant, state_port: OutputPort, accel_port: OutputPort
 ) -> OutputPort:
     """The actuation of ``InverseDynamicsController``'s tail: inverse dynamics of the nominal model
-    at the state and the commanded acceleration, through the actuation matrix' pseudo-inverse."""
+    at the state and the commanded acceleration, through the actuation matrix' pseudo-inverse
+    (left out where it is the identity, one actuator per joint in order: the same numbers)."""
     model = builder.AddSystem(InverseDynamics(ctrl_plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics))
-    to_actuators = builder.AddSystem(SparseMatrixGain(ctrl_plant.MakeActuationMatrixPseudoinverse()))
     builder.Connect(state_port, model.get_input_port_estimated_state())
     builder.Connect(accel_port, model.get_input_port_desired_acceleration())
+    b_inv = ctrl_plant.MakeActuationMatrixPseudoinverse()
+    if np.array_equal(b_inv.toarray(), np.eye(*b_inv.shape)):
+        return model.get_output_port_generalized_force()
+    to_actuators = builder.AddSystem(SparseMatrixGain(b_inv))
     builder.Connect(model.get_output_port_generalized_force(), to_actuators.get_input_port())
     return to_actuators.get_output_port()
 

@@ -12,8 +12,9 @@ Contact design (for the simulation):
 * The arm keeps its collision primitives (useful for proximity queries), but collisions are
   filtered between every pair of arm and pen geometries and between the arm and the table or
   paper, and between the pen and the table. So the one unfiltered pair is pen tip vs paper.
-  The simulation plant (``arm_collisions=False``) drops the proximity role of everything but
-  the tip and the paper, so that its contact query, every step, has nothing else to pose.
+  The simulation plant (``contact_geometry_only=True``) keeps no geometry but the tip's and the
+  paper's collision shapes, so that its contact query, every step, has nothing else to pose (the
+  recording draws its own scene).
 
 Pen holder (the simulation plant only, ``holder=PenHolder()``): the pen's nib sits on a slider
 (its own model instance ``pen_holder``) on a prismatic joint along the pen axis, pushed out
@@ -37,7 +38,6 @@ from pydrake.geometry import (
     GeometryId,
     GeometrySet,
     ProximityProperties,
-    Role,
     SceneGraph,
     Sphere,
 )
@@ -349,12 +349,12 @@ def _filter_collisions(
     scene_graph.collision_filter_manager().Apply(decl)
 
 
-def _keep_only_collisions(plant: MultibodyPlant, scene_graph: SceneGraph, keep: set) -> None:
-    """Remove the proximity role from every collision geometry of ``plant`` not in ``keep``."""
+def _keep_only_geometry(plant: MultibodyPlant, scene_graph: SceneGraph, keep: set) -> None:
+    """Remove every geometry of ``plant`` (any role) but those in ``keep`` from ``scene_graph``."""
     inspector = scene_graph.model_inspector()
-    for g in inspector.GetAllGeometryIds(Role.kProximity):
+    for g in inspector.GetAllGeometryIds():
         if g not in keep and inspector.BelongsToSource(g, plant.get_source_id()):
-            scene_graph.RemoveRole(plant.get_source_id(), g, Role.kProximity)
+            scene_graph.RemoveGeometry(plant.get_source_id(), g)
 
 
 def _add_arm(
@@ -397,7 +397,7 @@ def build_scene(
     finalize: bool = True,
     pen_mass_kg: float | None = None,
     holder: PenHolder | None = None,
-    arm_collisions: bool = True,
+    contact_geometry_only: bool = False,
 ) -> Scene:
     """Build the arm (base welded), the pen on its flange and optionally the table and paper.
 
@@ -425,10 +425,11 @@ def build_scene(
         controller's nominal model that does not know the pen.
     holder : PenHolder, optional
         Mount the nib on a spring-loaded holder (the simulation plant); default a rigid pen.
-    arm_collisions : bool
-        False: only the pen tip and the paper keep collision geometry (the proximity role); the
-        arm's and pen's primitives and the table's slab, which are filtered from everything,
-        lose it (the simulation's contact query then skips them; the same contacts).
+    contact_geometry_only : bool
+        Keep only the pen tip's and the paper's collision geometry: the arm's and pen's
+        primitives and the table's slab, which are filtered from everything, and all visual
+        geometry are removed (the simulation plant: its contact query then poses two shapes;
+        the same contacts).
 
     Returns
     -------
@@ -446,8 +447,8 @@ def build_scene(
     if scene_graph is not None:
         pen_bodies = [pen_body] if held is None else [pen_body, held[0]]
         _filter_collisions(plant, scene_graph, arm, pen_bodies, table_body, paper_geometry)
-        if not arm_collisions:
-            _keep_only_collisions(plant, scene_graph, {tip_geometry, paper_geometry})
+        if contact_geometry_only:
+            _keep_only_geometry(plant, scene_graph, {tip_geometry, paper_geometry})
     plant.set_contact_model(ContactModel.kPoint)
     if finalize:
         plant.Finalize()

@@ -123,9 +123,11 @@ def build_writing_diagram(
     """Plant, controller, drive and loggers of one robot's writing simulation, built.
 
     ``reference``: the diagram as it was before it was made faster, with Drake's PID systems
-    (``add_controller(pid_systems=True)``: an integrator's continuous state), the arm's
-    collision geometry and the friction as a ``LeafSystem``; the same results bit for bit
-    (tests/robots/test_simulate.py, ``bench/simulate.py --compare``).
+    (``add_controller(pid_systems=True)``: an integrator's continuous state), all the scene's
+    geometry (the arm's collision and visual shapes), the friction as a ``LeafSystem`` and the
+    plant's sampled output ports
+    (its contact results those of the step that led to the context's state); the same results
+    bit for bit (tests/robots/test_simulate.py, ``bench/simulate.py --compare``).
     """
     n, dt = spec.dof, settings.time_step_s
     ideal = settings.controller == "ideal"
@@ -137,12 +139,16 @@ def build_writing_diagram(
         contact=settings.contact,
         finalize=False,
         holder=settings.holder,
-        arm_collisions=reference,
+        contact_geometry_only=not reference,
     )
     # TAMSI, Drake's solver built on Hunt-Crossley point contact (the ContactSettings model):
     # the same figures as the default SAP "lagged" approximation within 0.1 % of tip rms and
     # contact on digit 3, and about 25 % less CPU per simulated second (bench/simulate.py).
     scene.plant.set_discrete_contact_approximation(DiscreteContactApproximation.kTamsi)
+    # Live output ports: the contact results are those of the step the plant takes next from
+    # the context's state (the simulator's monitor reads them there, and the step reuses the
+    # solve), so the plant keeps no sampled copy of each step's results and reaction forces.
+    scene.plant.SetUseSampledOutputPorts(reference)
     _add_actuators(scene, drive)
     ctrl_scene = _control_scene(spec, settings, drive)
     plant = scene.plant

@@ -16,7 +16,7 @@ The Drake diagram (built once per robot and settings by :class:`Simulator`, reus
   friction from :class:`robots.control.CoulombFriction`'s law (computed by the simulator's
   per-step monitor at the arm's velocities and fixed on the plant's input before each step),
   the torques saturated at the drives' limits (:mod:`robots.control_params` for every figure and
-  its source). Only the tip and the paper have collision geometry (``arm_collisions=False``).
+  its source). Only the tip and the paper have geometry (``contact_geometry_only``).
 * Controller (:func:`robots.control.add_controller`), ``SimSettings.controller``:
   ``"real"`` (default) is the arm's real interface on a nominal model (the same links and
   rotor inertia, no friction, a massless pen): the Panda's libfranka joint impedance at 1 kHz,
@@ -124,6 +124,7 @@ class TrajectoryLike(Protocol):
 
 
 _CHECK_EVERY = 20  # steps between divergence checks during a run (all samples are checked after it)
+_SUCCEEDED, _DID_NOTHING = EventStatus.Succeeded(), EventStatus.DidNothing()  # the monitor's answers, made once
 
 
 @dataclass(frozen=True)
@@ -178,11 +179,21 @@ class Simulator:
         self._cctx = self._ctrl_scene.plant.CreateDefaultContext()
         self._press = PenPress(spec, settings, self._ctrl_scene, self._cctx)
         self._contact_port = self.scene.plant.get_contact_results_output_port()
+        # Live contact results at step k are the step k -> k + 1's (logged as sample k + 1's
+        # force); sampled ones the step k - 1 -> k's (none at k = 0).
+        self._ahead = 0 if self.scene.plant.has_sampled_output_ports() else 1
         self._friction = built.friction
         if self._friction is not None:  # fixed by the monitor before every step
-            self._friction_value = self.scene.plant.get_applied_generalized_force_input_port().FixValue(
-                self._pctx, np.zeros(self.scene.plant.num_velocities())
+            plant = self.scene.plant
+            self._friction_in = plant.get_applied_generalized_force_input_port().FixValue(
+                self._pctx, np.zeros(plant.num_velocities())
             )
+            # Views of the fixed value and of the plant's state (Drake keeps both in place): the
+            # monitor reads the arm's velocities and writes the torques without copies.
+            self._friction_out = self._friction_in.GetMutableData().get_mutable_value().get_mutable_value()
+            nq, nv = plant.num_positions(), plant.num_velocities()
+            self._arm_v = nq + plant.GetVelocitiesFromArray(self.scene.arm, np.arange(nv, dtype=float)).astype(int)
+            self._state = self._pctx.get_discrete_state(0).get_value()
         self._rate = 1.0 / settings.time_step_s
         self._simulator.set_monitor(self._monitor)
         self._log: dict | None = None
@@ -249,33 +260,39 @@ class Simulator:
     def _monitor(self, root):
         """Per step: the drives' Coulomb friction at the arm's velocities, fixed on the plant's
         input for the next step (unless a system of the diagram computes it); the normal contact
-        force; every ``_CHECK_EVERY`` steps: divergence checks."""
+        force; every ``_CHECK_EVERY`` steps: divergence checks. (Called about a thousand times
+        per simulated second: kept to the fewest Python-to-Drake calls.)"""
+        plant, ctx = self.scene.plant, self._pctx
         if self._friction is not None:
-            v = self.scene.plant.GetVelocities(self._pctx, self.scene.arm)
-            self._friction_value.GetMutableData().get_mutable_value().SetFromVector(self._friction.torque(v))
+            self._friction_in.GetMutableData()  # tells the plant that its applied force changes
+            self._friction.torque(self._state[self._arm_v], out=self._friction_out)
         log = self._log
         if log is None:
-            return EventStatus.DidNothing()
+            return _DID_NOTHING
         t = root.get_time()
         k = int(round(t * self._rate))
         if k != log["next"] or abs(t - k * self.settings.time_step_s) > 1e-9:
-            return EventStatus.DidNothing()  # the simulator's extra steps between updates
+            return _DID_NOTHING  # the simulator's extra steps between updates
         log["next"] = k + 1
-        cr = self._contact_port.Eval(self._pctx)
-        if cr.num_point_pair_contacts():
-            f = 0.0
-            for i in range(cr.num_point_pair_contacts()):
-                info = cr.point_pair_contact_info(i)
-                f += abs(float(info.contact_force() @ info.point_pair().nhat_BA_W))
-            log["f"][k] = f
+        j = k + self._ahead  # the sample whose contact force the plant's port gives now
+        if j <= log["last"]:
+            cr = self._contact_port.Eval(ctx)
+            n_pairs = cr.num_point_pair_contacts()
+            if n_pairs:
+                f = 0.0
+                for i in range(n_pairs):
+                    info = cr.point_pair_contact_info(i)
+                    f += abs(float(info.contact_force() @ info.point_pair().nhat_BA_W))
+                log["f"][j] = f
         if k % _CHECK_EVERY == 0 or k == log["last"]:
-            failure = self._check(
-                self.scene.plant.GetPositionsAndVelocities(self._pctx, self.scene.arm), log["q_cmd"][k], log["f"][k], t
-            )
+            x = plant.GetPositionsAndVelocities(ctx, self.scene.arm)
+            if self._friction is not None and not np.array_equal(x[self._n :], self._state[self._arm_v]):
+                raise SimulationError("the monitor's view of the plant's state went stale (internal error)")
+            failure = self._check(x, log["q_cmd"][k], log["f"][k], t)
             if failure:
                 log["failure"] = failure
                 return EventStatus.ReachedTermination(self._diagram, failure)
-        return EventStatus.Succeeded()
+        return _SUCCEEDED
 
     def _check(self, x: np.ndarray, q_cmd: np.ndarray, force: float, t: float) -> str:
         """Why the state ``x`` at time ``t`` means divergence ('' when it does not)."""

@@ -332,7 +332,8 @@ def test_the_fast_diagram_gives_the_reference_results_bit_for_bit(name, controll
     assert ref._root.num_continuous_states() == get_robot(name).dof and sim._root.num_continuous_states() == 0
     assert sim.scene.scene_graph is not None
     inspector = sim.scene.scene_graph.model_inspector()
-    assert set(inspector.GetAllGeometryIds(Role.kProximity)) == {sim.scene.tip_geometry, sim.scene.paper_geometry}
+    assert set(inspector.GetAllGeometryIds()) == {sim.scene.tip_geometry, sim.scene.paper_geometry}
+    assert len(inspector.GetAllGeometryIds(Role.kProximity)) == 2
     fast, slow = sim.run(plan.trajectory, record=True), ref.run(plan.trajectory, record=True)
     assert np.max(fast.contact_force) > 0.5 and fast.strokes_drawn == 2  # the run writes
     for field in ("q", "v", "tau_cmd", "contact_force", "tip"):
