@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
+from torch.nn.grad import conv2d_input
 
 from common.files import atomic_write
 from handwriting.dmp import DMPConfig
@@ -269,7 +270,7 @@ class _FirstConv(torch.autograd.Function):
     def backward(ctx: Any, grad_out: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
         x, weight = ctx.saved_tensors
         need_x, need_w, need_b = ctx.needs_input_grad
-        gx = nn.grad.conv2d_input(x.shape, weight, grad_out) if need_x else None
+        gx = conv2d_input(x.shape, weight, grad_out) if need_x else None
         gw = nn.functional.conv2d(x.transpose(0, 1), grad_out.transpose(0, 1)).transpose(0, 1) if need_w else None
         return gx, gw, grad_out.sum(dim=(0, 2, 3)) if need_b else None
 
