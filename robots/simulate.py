@@ -195,6 +195,9 @@ class Simulator:
             self._arm_v = nq + plant.GetVelocitiesFromArray(self.scene.arm, np.arange(nv, dtype=float)).astype(int)
             self._state = self._pctx.get_discrete_state(0).get_value()
         self._rate = 1.0 / settings.time_step_s
+        # Without continuous state every simulator step is one of the plant's (all the diagram's
+        # events recur every time step); the reference diagram's integrator may step in between.
+        self._on_grid = self._root.num_continuous_states() == 0
         self._simulator.set_monitor(self._monitor)
         self._log: dict | None = None
         self.setup_time_s = time.perf_counter() - t_start
@@ -269,10 +272,16 @@ class Simulator:
         log = self._log
         if log is None:
             return _DID_NOTHING
-        t = root.get_time()
-        k = int(round(t * self._rate))
-        if k != log["next"] or abs(t - k * self.settings.time_step_s) > 1e-9:
-            return _DID_NOTHING  # the simulator's extra steps between updates
+        if self._on_grid:  # every simulator step is a plant step: the sample index counts them
+            k = log["next"]
+            t = k * self.settings.time_step_s
+        else:
+            t = root.get_time()
+            k = int(round(t * self._rate))
+            if k != log["next"] or abs(t - k * self.settings.time_step_s) > 1e-9:
+                return _DID_NOTHING  # the integrator's extra steps between updates
+        if k > log["last"]:
+            raise SimulationError(f"the simulation of {self.spec.name} took more steps than samples (internal error)")
         log["next"] = k + 1
         j = k + self._ahead  # the sample whose contact force the plant's port gives now
         if j <= log["last"]:
@@ -286,8 +295,10 @@ class Simulator:
                 log["f"][j] = f
         if k % _CHECK_EVERY == 0 or k == log["last"]:
             x = plant.GetPositionsAndVelocities(ctx, self.scene.arm)
-            if self._friction is not None and not np.array_equal(x[self._n :], self._state[self._arm_v]):
-                raise SimulationError("the monitor's view of the plant's state went stale (internal error)")
+            if (self._on_grid and abs(root.get_time() - t) > 1e-9) or (
+                self._friction is not None and not np.array_equal(x[self._n :], self._state[self._arm_v])
+            ):
+                raise SimulationError(f"the monitor of {self.spec.name} lost its step or state (internal error)")
             failure = self._check(x, log["q_cmd"][k], log["f"][k], t)
             if failure:
                 log["failure"] = failure
