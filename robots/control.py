@@ -18,7 +18,7 @@
 The PD without integral action (every controller but a position interface with ``ki > 0``) is
 built from ``MatrixGain`` and ``Adder`` (:func:`_add_pd`): the same arithmetic as Drake's
 ``PidController`` with ``ki = 0``, bit for bit, without the integrator's continuous state, whose
-integration (Runge-Kutta 3 between the 1 ms steps) cost about a third of the simulation's CPU.
+integration (Runge-Kutta 3 between the 1 ms steps) cost about a fifth of the simulation's CPU.
 ``pid_systems=True`` builds Drake's ``PidController`` / ``InverseDynamicsController`` instead
 (the reference the tests compare with).
 
@@ -67,7 +67,7 @@ class CoulombFriction(LeafSystem):
         # out_map (m, n): the output is out_map @ tau, a placement (one 1 per column, e.g. the
         # arm's torques in a whole plant's generalized forces, with other joints such as a pen
         # holder's), applied as the rows it puts them in; default tau.
-        self._size, self._rows = n, None
+        self._size, self._rows = n, np.arange(n)
         if out_map is not None:
             out_map = np.asarray(out_map, float)
             self._size, self._rows = out_map.shape[0], np.argmax(out_map, axis=0)
@@ -79,7 +79,8 @@ class CoulombFriction(LeafSystem):
 
     def torque(self, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """The output (n, or out_map's rows) for the arm's joint velocities ``v`` (n,) rad/s,
-        written into ``out`` if given (zero where out_map places nothing).
+        written into the rows of ``out`` that out_map places torques in (the others keep their
+        values: zero in the array returned without ``out``).
 
         Computed in place (once per physics step, so no temporaries): without ``out`` the array
         returned is overwritten by the next call.
@@ -90,14 +91,8 @@ class CoulombFriction(LeafSystem):
         np.tanh(tau, out=tau)
         np.multiply(tau, self._a, out=tau)
         np.add(tau, self._b, out=tau)
-        if out is None:
-            if self._rows is None:
-                return tau
-            out = self._out
-        if self._rows is None:
-            out[:] = tau
-        else:
-            out[self._rows] = tau
+        out = self._out if out is None else out
+        out[self._rows] = tau
         return out
 
     def _calc(self, context, output: BasicVector) -> None:
@@ -278,13 +273,12 @@ def _add_impedance(
         pd = pid.get_output_port_control()
     else:
         pd = _add_pd(builder, stiffness, damping, state_port, state_src.get_output_port())
-    model = builder.AddSystem(InverseDynamics(ctrl_plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics))
     accel_src = builder.AddSystem(TrajectorySource(_dummy(n)))
     total = builder.AddSystem(Adder(3 if interface.contact_feedforward else 2, n))
-    builder.Connect(state_port, model.get_input_port_estimated_state())
-    builder.Connect(accel_src.get_output_port(), model.get_input_port_desired_acceleration())
     builder.Connect(pd, total.get_input_port(0))
-    builder.Connect(model.get_output_port_generalized_force(), total.get_input_port(1))
+    builder.Connect(
+        _add_inverse_dynamics(builder, ctrl_plant, state_port, accel_src.get_output_port()), total.get_input_port(1)
+    )
     contact_src = None
     if interface.contact_feedforward:  # the user torque libfranka adds to the impedance law
         contact_src = builder.AddSystem(TrajectorySource(_dummy(n)))

@@ -125,9 +125,9 @@ def build_writing_diagram(
     ``reference``: the diagram as it was before it was made faster, with Drake's PID systems
     (``add_controller(pid_systems=True)``: an integrator's continuous state), all the scene's
     geometry (the arm's collision and visual shapes), the friction as a ``LeafSystem`` and the
-    plant's sampled output ports
-    (its contact results those of the step that led to the context's state); the same results
-    bit for bit (tests/robots/test_simulate.py, ``bench/simulate.py --compare``).
+    plant's sampled output ports (its contact results those of the step that led to the
+    context's state); the same results bit for bit (tests/robots/test_simulate.py,
+    ``bench/simulate.py --compare``).
     """
     n, dt = spec.dof, settings.time_step_s
     ideal = settings.controller == "ideal"
