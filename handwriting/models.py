@@ -240,10 +240,11 @@ class _MaxPool2(torch.autograd.Function):
             raise ValueError(f"expected an even height and width, got {tuple(x.shape)}")
         q00, q01, q10, q11 = (x[..., i::2, j::2] for i in (0, 1) for j in (0, 1))
         top, bottom = torch.maximum(q00, q01), torch.maximum(q10, q11)
-        lower = bottom > top  # the bottom row wins only if larger, the left column likewise
-        right = torch.where(lower, q11 > q10, q01 > q00)
-        corner = torch.arange(0, h, 2, device=x.device)[:, None] * w + torch.arange(0, w, 2, device=x.device)
-        ctx.save_for_backward(x, corner + lower * w + right)
+        if ctx.needs_input_grad[0]:  # the indices only when there will be a backward
+            lower = bottom > top  # the bottom row wins only if larger, the left column likewise
+            right = torch.where(lower, q11 > q10, q01 > q00)
+            corner = torch.arange(0, h, 2, device=x.device)[:, None] * w + torch.arange(0, w, 2, device=x.device)
+            ctx.save_for_backward(x, corner + lower * w + right)
         return torch.maximum(top, bottom)
 
     @staticmethod

@@ -232,6 +232,7 @@ def test_fast_max_filters_equal_torchs_bit_for_bit():
             y.backward(grad_out)
             out += [y.detach().view(torch.int32), xr.grad.view(torch.int32)]
         assert torch.equal(got[0], want[0]) and torch.equal(got[1], want[1])
+        assert torch.equal(_MaxPool2.apply(x).view(torch.int32), got[0])  # no gradient: no indices
     with pytest.raises(ValueError, match="even"):
         _MaxPool2.apply(torch.zeros(1, 1, 5, 6))
 
