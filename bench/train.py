@@ -180,7 +180,7 @@ def _work(loop, run, kind: str, steps: int, out: Path) -> None:
     if kind == "check":
         losses = [loop._step(run, idx, gen) for idx, gen in _batches(loop, run, steps)]
         state = {k: v.numpy() for k, v in run.net.state_dict().items()}
-        np.savez(out, losses=np.array(losses), **state)
+        np.savez(out, losses=np.array(losses), val=np.array(loop._validate_epoch(run)[0]), **state)
         return
     times = []
     for i, (idx, gen) in enumerate(_batches(loop, run, steps + 3)):
@@ -245,12 +245,17 @@ def _differences(old: dict, new: dict) -> str:
     """The largest relative differences of two check runs' step losses and weights."""
     lo, ln = old["losses"], new["losses"]
     rel = np.abs(ln - lo) / np.abs(lo)
-    w_rel = {k: float(np.abs(new[k] - v).max() / max(np.abs(v).max(), 1e-30)) for k, v in old.items() if k != "losses"}
+    w_rel = {
+        k: float(np.abs(new[k] - v).max() / max(np.abs(v).max(), 1e-30))
+        for k, v in old.items()
+        if k not in ("losses", "val")
+    }
     worst = max(w_rel, key=w_rel.__getitem__)
     return (
         f"first step's loss {'equal bit for bit' if lo[0] == ln[0] else f'{rel[0]:.1e} apart'}, the first 10 steps' "
         f"losses to {rel[:10].max():.1e}, all {len(rel)} to {rel.max():.1e} (median {np.median(rel):.1e}); the weights "
-        f"to {w_rel[worst]:.1e} ({worst}; max |difference| / max |weight| of each tensor)"
+        f"to {w_rel[worst]:.1e} ({worst}; max |difference| / max |weight| of each tensor); the validation figure "
+        f"{float(old['val']):.6f} and {float(new['val']):.6f} px"
     )
 
 
@@ -355,30 +360,37 @@ def recipe(args: argparse.Namespace) -> None:
         if args.same_result:
             same_result(old[args.same_result], cache, args.check_steps, tmp)
         trees = {**({f"baseline {args.baseline}": old[args.baseline]} if args.baseline else {}), "this tree": REPO}
-        print(f"{args.pairs} x {args.steps} steps per tree, alternating, 1 thread, CPU time; {_load()}")
-        res: dict[str, list[dict]] = {k: [] for k in trees}
-        for i in range(args.pairs):
-            for name, tree in trees.items():
-                out = tmp / f"time-{i}-{name.replace(' ', '_')}.json"
-                _run_worker(tree, "time", cache, args.steps, out)
-                rec = json.loads(out.read_text())
-                if Path(rec["tree"]) != tree.resolve():
-                    raise SystemExit(f"{name}: the worker imported handwriting from {rec['tree']}, not {tree}")
-                res[name].append(rec)
-        epochs = {}
-        for name, recs in res.items():
-            per = [_epoch_seconds(r, cfg.batch_size) for r in recs]
-            step, epoch = statistics.median(p[0] for p in per), statistics.median(p[1] for p in per)
-            epochs[name] = (step, epoch)
-            vp = statistics.median(r["val_path"] * RECIPE_VAL / r["n_val"] for r in recs)
-            vi = statistics.median(r["val_ink"] for r in recs)
-            print(
-                f"  {name:22s} step {step * 1e3:6.1f} ms (runs {', '.join(f'{p[0] * 1e3:.1f}' for p in per)}), "
-                f"validation {vp:.1f} s + ink {vi:.1f} s: {epoch:6.1f} s per epoch"
-            )
-        if len(epochs) == 2:
-            (so, eo), (sn, en) = epochs.values()
-            print(f"  ratio baseline / this tree: step {so / sn:.2f}x, epoch {eo / en:.2f}x; {_load()}")
+        if args.pairs > 0:
+            _time_trees(trees, cache, args, cfg.batch_size)
+
+
+def _time_trees(trees: dict[str, Path], cache: Path, args: argparse.Namespace, batch: int) -> None:
+    """``args.pairs`` timing workers per tree, alternating: step, validation, epoch and the ratio."""
+    tmp = cache.parent
+    print(f"{args.pairs} x {args.steps} steps per tree, alternating, 1 thread, CPU time; {_load()}")
+    res: dict[str, list[dict]] = {k: [] for k in trees}
+    for i in range(args.pairs):
+        for name, tree in trees.items():
+            out = tmp / f"time-{i}-{name.replace(' ', '_')}.json"
+            _run_worker(tree, "time", cache, args.steps, out)
+            rec = json.loads(out.read_text())
+            if Path(rec["tree"]) != tree.resolve():
+                raise SystemExit(f"{name}: the worker imported handwriting from {rec['tree']}, not {tree}")
+            res[name].append(rec)
+    epochs = {}
+    for name, recs in res.items():
+        per = [_epoch_seconds(r, batch) for r in recs]
+        step, epoch = statistics.median(p[0] for p in per), statistics.median(p[1] for p in per)
+        epochs[name] = (step, epoch)
+        vp = statistics.median(r["val_path"] * RECIPE_VAL / r["n_val"] for r in recs)
+        vi = statistics.median(r["val_ink"] for r in recs)
+        print(
+            f"  {name:22s} step {step * 1e3:6.1f} ms (runs {', '.join(f'{p[0] * 1e3:.1f}' for p in per)}), "
+            f"validation {vp:.1f} s + ink {vi:.1f} s: {epoch:6.1f} s per epoch"
+        )
+    if len(epochs) == 2:
+        (so, eo), (sn, en) = epochs.values()
+        print(f"  ratio baseline / this tree: step {so / sn:.2f}x, epoch {eo / en:.2f}x; {_load()}")
 
 
 def main() -> None:
