@@ -230,7 +230,8 @@ class _MaxPool2(torch.autograd.Function):
     and width (the CIMEDNet's 36 and 14): the maxima of the four strided quarters of each 2 x 2
     window and the index of each window's first maximum in row-major order (max_pool2d's; ties
     are common, a blank patch gives every position the same value), for max_pool2d's own
-    backward. Several times faster than this torch build's max_pool2d forward on the shared CPU.
+    backward. On the shared CPU, against this torch build's max_pool2d: forward and backward
+    1.2-1.4x faster, the forward alone (validation, inference) 5x.
     (A NaN in a window may send its gradient elsewhere than max_pool2d's.)"""
 
     @staticmethod
