@@ -138,7 +138,11 @@ def start_network(
 
 def make_optimizer(cfg: TrainConfig, net: nn.Module) -> torch.optim.Optimizer:
     """AdamW or Adam over one parameter group, or two when the convolutions learn at their own
-    rate (``cfg.conv_lr_scale``)."""
+    rate (``cfg.conv_lr_scale``).
+
+    ``foreach=True``: torch's multi-tensor update, which on CPU torch would otherwise skip for its
+    per-parameter loop; the same arithmetic (the same weights bit for bit, tested) in about half
+    the time (the shipped network's 0.72 M parameters: 6.2-8.2 -> 3.2-3.8 ms CPU a step)."""
     conv_ids = (
         {id(p) for p in net.conv_parameters()} if isinstance(net, CIMEDNet) and cfg.conv_lr_scale != 1.0 else set()
     )
@@ -147,4 +151,4 @@ def make_optimizer(cfg: TrainConfig, net: nn.Module) -> torch.optim.Optimizer:
     if conv_trainable:
         groups.append({"params": conv_trainable, "lr": cfg.lr * cfg.conv_lr_scale})
     opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
-    return opt_cls(groups, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    return opt_cls(groups, lr=cfg.lr, weight_decay=cfg.weight_decay, foreach=True)

@@ -440,6 +440,34 @@ def test_conv_learning_rate_scale(tmp_path):
         _cfg(conv_lr_scale=0.0)
 
 
+@pytest.mark.parametrize("optimizer", ["adamw", "adam"])
+def test_optimizer_multi_tensor_update_equals_the_per_parameter_loop(optimizer):
+    """make_optimizer's foreach update gives the weights torch's per-parameter loop gives, bit for
+    bit, over steps with weight decay and two learning rates (conv_lr_scale)."""
+    from handwriting.models import CIMEDNet
+    from handwriting.training.network import make_optimizer
+
+    torch.manual_seed(0)
+    cfg = _cfg(optimizer=optimizer, conv_lr_scale=0.5, weight_decay=1e-3)
+    nets = [CIMEDNet(n_styles=2), CIMEDNet(n_styles=2)]
+    nets[1].load_state_dict(nets[0].state_dict())
+    start = [p.detach().clone() for p in nets[0].parameters()]
+    fast, loop = make_optimizer(cfg, nets[0]), make_optimizer(cfg, nets[1])
+    assert len(fast.param_groups) == 2 and all(g["foreach"] is True for g in fast.param_groups)
+    for g in loop.param_groups:
+        g["foreach"] = False  # torch's per-parameter update
+    gen = torch.Generator().manual_seed(1)
+    for _ in range(5):
+        for a, b in zip(nets[0].parameters(), nets[1].parameters()):
+            a.grad = torch.randn(a.shape, generator=gen) * 1e-2
+            b.grad = a.grad.clone()
+        fast.step()
+        loop.step()
+    assert all(not torch.equal(a, s) for a, s in zip(nets[0].parameters(), start))
+    for a, b in zip(nets[0].parameters(), nets[1].parameters()):
+        assert torch.equal(a, b)
+
+
 # ------------------------------------------------------------------------------------ styles
 
 
