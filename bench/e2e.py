@@ -44,7 +44,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.timing import times_ms  # noqa: E402
+from bench.timing import baseline_tree, times_ms  # noqa: E402
 from handwriting.stages import TIMED_STAGES  # noqa: E402
 
 STAGES = (*TIMED_STAGES, "write")  # report.json's timing_s keys but "total"
@@ -165,17 +165,7 @@ def against_baseline(rev: str, image: Path, robot: str, runs: int, tmp: Path) ->
     """The whole command of the tree at git revision ``rev`` (``git archive``; or ``rev`` is a
     folder holding that tree) and of this tree, alternately, ``runs`` times each: median wall
     and CPU time and the ratio."""
-    import io
-    import tarfile
-
-    if Path(rev).is_dir():  # a checkout of the old tree
-        old = Path(rev).resolve()
-    else:
-        old = tmp / "baseline"
-        old.mkdir()
-        data = subprocess.run(["git", "archive", rev], cwd=REPO, capture_output=True, check=True).stdout
-        with tarfile.open(fileobj=io.BytesIO(data)) as tar:
-            tar.extractall(old, filter="data")
+    old = baseline_tree(rev, tmp / "baseline")
     trees = {f"baseline {rev}": old, "this tree": REPO}
     res: dict[str, list[tuple[float, float]]] = {k: [] for k in trees}
     for i in range(runs):

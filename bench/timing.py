@@ -10,11 +10,17 @@ whether they run as ``python bench/NAME.py`` or from another folder.)
 
 from __future__ import annotations
 
+import io
+import subprocess
+import tarfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-__all__ = ["times_ms"]
+__all__ = ["baseline_tree", "times_ms"]
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def times_ms(fn: Callable[[], Any], repeat: int, *, warmup: int = 5) -> list[float]:
@@ -27,3 +33,15 @@ def times_ms(fn: Callable[[], Any], repeat: int, *, warmup: int = 5) -> list[flo
         fn()
         out.append((time.perf_counter() - t0) * 1e3)
     return out
+
+
+def baseline_tree(rev: str, folder: Path) -> Path:
+    """The tree at git revision ``rev`` (``git archive``) unpacked into ``folder`` (made), or
+    ``rev`` itself if it is a folder holding that tree; for the benches' ``--baseline REV``."""
+    if Path(rev).is_dir():
+        return Path(rev).resolve()
+    folder.mkdir(parents=True)
+    data = subprocess.run(["git", "archive", rev], cwd=REPO, capture_output=True, check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(folder, filter="data")
+    return folder

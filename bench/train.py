@@ -32,7 +32,6 @@ Usage: ``python bench/train.py [--threads 2] [--batch-size 128] [--steps 15] [--
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import os
 import pickle
@@ -41,7 +40,6 @@ import re
 import statistics
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
@@ -208,18 +206,6 @@ def _epoch_seconds(rec: dict, batch: int) -> tuple[float, float]:
     return step, n_steps * step + rec["val_path"] * RECIPE_VAL / rec["n_val"] + rec["val_ink"]
 
 
-def _baseline_tree(rev: str, tmp: Path) -> Path:
-    """The tree at git revision ``rev`` (``git archive``) under ``tmp``, or ``rev`` if it is a folder."""
-    if Path(rev).is_dir():
-        return Path(rev).resolve()
-    old = tmp / "baseline"
-    old.mkdir(parents=True)
-    data = subprocess.run(["git", "archive", rev], cwd=REPO, capture_output=True, check=True).stdout
-    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
-        tar.extractall(old, filter="data")
-    return old
-
-
 def _run_worker(tree: Path, kind: str, cache: Path, steps: int, out: Path, threads: int = 1) -> None:
     cmd = [
         sys.executable,
@@ -356,7 +342,10 @@ def recipe(args: argparse.Namespace) -> None:
         cache = tmp / "recipe.pkl"
         print(f"shipped recipe (run 4), data / {args.scale}: {prepare_recipe(cfg, cache)}")
         revs = dict.fromkeys(r for r in (args.baseline, args.same_result) if r)
-        old = {rev: _baseline_tree(rev, tmp / f"rev{i}") for i, rev in enumerate(revs)}
+        sys.path.append(str(REPO))  # appended: a baseline worker's PYTHONPATH tree stays first
+        from bench.timing import baseline_tree
+
+        old = {rev: baseline_tree(rev, tmp / f"rev{i}" / "baseline") for i, rev in enumerate(revs)}
         if args.same_result:
             same_result(old[args.same_result], cache, args.check_steps, tmp)
         trees = {**({f"baseline {args.baseline}": old[args.baseline]} if args.baseline else {}), "this tree": REPO}
