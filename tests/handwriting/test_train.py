@@ -237,6 +237,33 @@ def test_fast_max_filters_equal_torchs_bit_for_bit():
         _MaxPool2.apply(torch.zeros(1, 1, 5, 6))
 
 
+def test_shipped_network_forward_equals_the_stock_layers_bit_for_bit(monkeypatch):
+    """The shipped CIMEDNet's outputs, every style, through _FirstConv and _MaxPool2 against the
+    same weights through conv2d and max_pool2d (blank images too: ties in every pooling window)."""
+    from torch import nn
+
+    from handwriting.models import ConvEncoder
+
+    net = load_model().net.eval()
+    assert isinstance(net.encoder, ConvEncoder) and net.encoder.pooling
+    x = torch.rand(9, 1, 40, 40, generator=torch.Generator().manual_seed(6))
+    x[:2] = 0.0
+    codes = torch.arange(9) % net.n_styles if net.n_styles else None
+
+    def stock(self, t):
+        for conv in (self.conv1, self.conv2):
+            t = self.act(nn.functional.max_pool2d(conv(t), 2))
+        return t.flatten(1)
+
+    with torch.no_grad():
+        fast = net(x, codes)
+        with monkeypatch.context() as m:
+            m.setattr(ConvEncoder, "forward", stock)
+            want = net(x, codes)
+    assert not torch.equal(fast[0], fast[2])
+    assert torch.equal(fast.view(torch.int32), want.view(torch.int32))
+
+
 def test_first_convolution_gradient_is_conv2d_s_to_float_rounding():
     """The CIMEDNet's first convolution: conv2d's forward bit for bit; its weight and bias
     gradients (summed in another order) as close to a float64 computation as conv2d's own."""
