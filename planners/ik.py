@@ -27,11 +27,11 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.linalg import _umath_linalg
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import SnoptSolver
 
+from planners._np import solve1
 from planners.errors import InvalidPathError, UnreachableError
 from planners.pen_plan import PenPlan
 from robots.registry import RobotSpec
@@ -39,10 +39,9 @@ from robots.scene import Scene, build_scene
 
 __all__ = ["IKSettings", "JointPath", "JointPathSolver"]
 
-# The Newton step's 6 x 6 solve: np.linalg.solve's own gufunc (LAPACK gesv) without its Python
-# checks (the same floats; J J^T + lambda^2 I is positive definite, never singular), and the
-# ufunc reduction behind ndarray.max.
-_solve1 = _umath_linalg.solve1
+# The Newton step's 6 x 6 solve is planners._np.solve1, np.linalg.solve's own gufunc (the same
+# floats; J J^T + lambda^2 I is positive definite, never singular); _max_reduce is the ufunc
+# reduction behind ndarray.max, without its Python wrapper.
 _max_reduce = np.maximum.reduce
 
 
@@ -243,7 +242,7 @@ class JointPathSolver:
             if _ == max_iter:
                 break
             J = plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kQDot, tip, p_T, world, world)
-            q = np.minimum(np.maximum(q + J.T @ _solve1(J @ J.T + lam2, e, signature="dd->d"), self._lo), self._hi)
+            q = np.minimum(np.maximum(q + J.T @ solve1(J @ J.T + lam2, e, signature="dd->d"), self._lo), self._hi)
         return q, e, False
 
     def _snopt_solve(self, target: np.ndarray, q_ref: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -356,8 +355,8 @@ class JointPathSolver:
             n_fb += fb
             q_prev2, q_prev = q_prev, q
         # Reached positions by Drake FK (target minus residual): tip error and pen-axis angle.
-        tip = plan.points - resid[:, :3]
-        top = plan.points + self._L * normal - resid[:, 3:]
+        tip = targets[:, :3] - resid[:, :3]
+        top = targets[:, 3:] - resid[:, 3:]
         axis = (top - tip) / np.linalg.norm(top - tip, axis=1, keepdims=True)
         err = np.linalg.norm(resid[:, :3], axis=1)
         axis_err = np.arctan2(np.linalg.norm(np.cross(axis, normal), axis=1), axis @ normal)

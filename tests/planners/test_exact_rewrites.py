@@ -1,7 +1,10 @@
 """The speed rewrites of issue 13 give the same floats, bit for bit, as the code they replaced.
 
 Each reference below is the replaced code, verbatim; the tests run it beside the new code on
-the calls a real plan makes (every robot, random strokes) and compare the bytes.
+the calls a real plan makes (every robot, random strokes) and compare the bytes. Run on the same
+machine as the new code, a reference holds where a stored digest would not (another LAPACK or
+SIMD path changes both alike). It guards a rewrite only: when its function is changed on
+purpose (other numbers), delete the reference and its test.
 """
 
 from __future__ import annotations
@@ -10,7 +13,7 @@ import numpy as np
 import pytest
 
 from planners import path_speeds, retime, trajectory
-from planners._np import clip
+from planners._np import clip, solve1
 from planners.ik import JointPathSolver
 from planners.jerk import CubicLaw, _law_at
 from planners.trajectory import TimedPiece
@@ -180,6 +183,16 @@ def test_clip_is_np_clip(dtype):
     else:
         a, lo, hi = rng.integers(-20, 20, size=200), 0, 9
     assert _same(clip(a, lo, hi), np.clip(a, lo, hi))
+
+
+def test_solve1_is_np_linalg_solve():
+    """planners._np.solve1 gives np.linalg.solve's numbers on the Newton step's systems
+    (J J^T + lambda^2 I, 6 x 6, J of 7 or 6 joints)."""
+    rng = np.random.default_rng(0)
+    for n in (7, 6) * 50:
+        J = rng.normal(size=(6, n))
+        a, b = J @ J.T + 1e-8 * np.eye(6), rng.normal(size=6)
+        assert _same(solve1(a, b, signature="dd->d"), np.linalg.solve(a, b))
 
 
 def test_filter_law_and_static_bound_same_floats(planner, make_random_plan, monkeypatch):
