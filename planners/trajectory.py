@@ -133,10 +133,13 @@ class TimedPiece:
                         break
                     nt = tau - f / (sd + tau * (sdd + half_sddd * tau))
                     nt = np.where(np.isfinite(nt) & moving, clip(nt, 0.0, h), tau)
+                    # A fixed point of the step: the rounds left would change nothing, so stopping
+                    # gives the 8 rounds' floats. Bytes, not ==: a nan lane (kept as it was)
+                    # equals itself, and the test is bit for bit.
                     if nt.tobytes() == tau.tobytes():
-                        break  # a fixed point of the step: the rounds left would change nothing
+                        break
                     tau = nt
-            left = np.flatnonzero((np.abs(cubic(tau)) > tol) & ~end)
+            left = np.flatnonzero((np.abs(cubic(tau)) > tol) & moving)
             if len(left):  # the few Newton did not finish (near rest): bisection on those only
                 lo, hi = np.zeros(len(left)), h[left]
                 mid = 0.5 * (lo + hi)
