@@ -77,17 +77,19 @@ def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
 
 
 _SCRATCH = threading.local()
+_SCRATCH_MAX = DEFAULT_SETTINGS.work_size**2  # pixels: at most a default work image is kept
 
 
 def _scratch(name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
     """An array for a temporary of :func:`find_ink` (contents undefined), kept per thread from one
-    image to the next when at most a work image's size: glibc hands image-sized blocks back to
-    the kernel when they are freed, and each page costs a fault when the next image touches it."""
+    image to the next when at most a default work image's size: glibc hands image-sized blocks
+    back to the kernel when they are freed, and each page costs a fault when the next image
+    touches it. Never part of what find_ink returns."""
     pool = _SCRATCH.__dict__
     a = pool.get(name)
     if a is None or a.shape != shape or a.dtype != dtype:
         a = np.empty(shape, dtype)
-        if a.size <= 512 * 512:
+        if a.size <= _SCRATCH_MAX:
             pool[name] = a
     return a
 

@@ -126,3 +126,22 @@ def test_find_ink_scratch_is_per_thread_and_never_returned():
         together = list(pool.map(I.preprocess, images * 3))
     for i, out in enumerate(together):
         np.testing.assert_array_equal(out, alone[i % len(images)])
+
+
+def test_scratch_is_reused_within_a_thread_only():
+    """The pool itself: the same array again for the same request in one thread, a fresh one for
+    another shape or dtype, in another thread, or when larger than a default work image."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    a = K._scratch("test", (64, 48), np.float32)
+    assert K._scratch("test", (64, 48), np.float32) is a
+    with ThreadPoolExecutor(1) as pool:
+        other = pool.submit(K._scratch, "test", (64, 48), np.float32).result()
+    assert not np.shares_memory(other, a)
+    assert K._scratch("test", (64, 48), np.float32) is a  # the other thread left this one's alone
+    b = K._scratch("test", (64, 48), np.uint8)
+    assert b.dtype == np.uint8 and not np.shares_memory(b, a)
+    assert K._scratch("test", (64, 48), np.uint8) is b
+    big = K._scratch("test big", (513, 512), np.float32)
+    assert K._scratch("test big", (513, 512), np.float32) is not big
+    assert K._scratch("test big", (512, 512), np.float32) is K._scratch("test big", (512, 512), np.float32)
