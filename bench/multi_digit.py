@@ -104,10 +104,11 @@ def main(argv: list[str] | None = None) -> int:
                 rtr = statistics.median(r["simulation"]["real_time_rate"] for r in reps)
                 line += f" {med['simulate'] * 1e3:8.0f} {rtr:6.1f}"
             print(line)
-    for n in (n for n in counts if n > 1):
-        if 1 not in planning:
-            print("GOAL extra planning per digit: needs the count 1 in --digits")
-            break
+    extra_counts = [n for n in counts if n > 1]
+    if extra_counts and 1 not in planning:
+        print("GOAL extra planning per digit: needs the count 1 in --digits")
+        extra_counts = []
+    for n in extra_counts:
         extra = 1000 * (planning[n] - planning[1]) / (n - 1)
         verdict = "PASS" if extra <= EXTRA_GOAL_MS else "FAIL"
         print(

@@ -270,13 +270,15 @@ def _baseline_planner(rev: str, folder: str) -> type:
     return module.Planner
 
 
-def _timed(planner, stroke: np.ndarray, digest) -> tuple[float, float]:
-    """Wall ik + retime and CPU of one whole plan (s); its joint samples at 100 Hz into ``digest``."""
+def _timed(planner, stroke: np.ndarray, digest=None) -> tuple[float, float]:
+    """Wall ik + retime and CPU of one whole plan (s); its joint samples at 100 Hz into ``digest``
+    (a hashlib object; None: no samples)."""
     c0 = time.process_time()
     plan = planner.plan([stroke])
     cpu = time.process_time() - c0
-    traj = plan.trajectory
-    digest.update(np.hstack(traj.sample(sample_times(traj.duration, 100.0))).tobytes())
+    if digest is not None:
+        traj = plan.trajectory
+        digest.update(np.hstack(traj.sample(sample_times(traj.duration, 100.0))).tobytes())
     return plan.timings["ik"] + plan.timings["retime"], cpu
 
 
@@ -300,7 +302,7 @@ def _baseline(rev: str, names: list[str], digits: list[np.ndarray], repeats: int
                     wall[k].append([])
                 for r in range(repeats):
                     for k in list(kinds)[:: 1 if r % 2 == 0 else -1]:
-                        w, c = _timed(kinds[k], stroke, digest[k] if r == 0 else hashlib.sha256())
+                        w, c = _timed(kinds[k], stroke, digest[k] if r == 0 else None)
                         wall[k][-1].append(w)
                         cpu[k].append(c)
             med = {}
