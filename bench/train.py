@@ -47,9 +47,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+import handwriting
 from handwriting.models import ParamScaler, build_network, count_parameters
 from handwriting.training import GenSpec, TrainConfig, train
 from handwriting.training.losses import _batch_loss, _InkBatch
+from handwriting.training.network import make_optimizer
 
 N_EPOCH = 14_000
 REPO = Path(__file__).resolve().parents[1]
@@ -75,6 +77,8 @@ def step_times(
     ink_batch: int = 0,
     ink_points: int = 256,
 ) -> list[float]:
+    """Wall seconds of each of ``steps`` training steps (after 3) of a fresh ``arch`` network on
+    random ``batch`` images and targets, with ``ink_batch`` random ink images beside when > 0."""
     torch.manual_seed(0)
     net = build_network(arch, **kwargs)
     x = torch.from_numpy(rng.random((batch, 40, 40), dtype=np.float32))
@@ -82,7 +86,7 @@ def step_times(
     target = torch.from_numpy((rng.random((batch, 54)) * 2 - 1).astype(np.float32))
     scaler = ParamScaler(np.full(54, -2000.0), np.full(54, 2000.0))
     cfg = TrainConfig(arch=arch, loss=loss)
-    opt = torch.optim.AdamW(net.parameters(), lr=1e-3)
+    opt = make_optimizer(cfg, net)  # training's own (AdamW, the multi-tensor update)
     n_styles = int(kwargs.get("n_styles", 0))
     codes = torch.from_numpy(rng.integers(0, n_styles, batch)) if n_styles else None
     ink = None
@@ -193,8 +197,6 @@ def _work(loop, run, kind: str, steps: int, out: Path) -> None:
     c0 = time.process_time()
     loop._validate_epoch(run)
     val_path = time.process_time() - c0
-    import handwriting
-
     rec = {"steps": times, "val_path": val_path, "val_ink": val - val_path, "n_val": len(run.data.val_idx)}
     out.write_text(json.dumps({**rec, "tree": str(Path(handwriting.__file__).parents[1])}))
 
@@ -408,6 +410,11 @@ def main() -> None:
     if args.recipe:
         parts(args.part_repeats)
         return recipe(args)
+    networks(args)
+
+
+def networks(args: argparse.Namespace) -> None:
+    """Step times of each network and loss, the implied epoch, and ``--real-epochs`` of train()."""
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
     print(
