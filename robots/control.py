@@ -181,7 +181,7 @@ def add_controller(
         return _add_ideal(builder, ctrl_plant, state_port, state_src, time_step, kp, kd, pid_systems)
     if interface.kind == "impedance":
         return _add_impedance(builder, interface, ctrl_plant, state_port, state_src, time_step, pid_systems)
-    return _add_position(builder, interface, ctrl_plant, state_port, state_src, pid_systems or interface.ki != 0.0)
+    return _add_position(builder, interface, ctrl_plant, state_port, state_src, pid_systems)
 
 
 def _add_pd(
@@ -222,6 +222,40 @@ def _add_inverse_dynamics(
     return to_actuators.get_output_port()
 
 
+def _add_idc(
+    builder: DiagramBuilder,
+    ctrl_plant: MultibodyPlant,
+    gains: tuple[np.ndarray, np.ndarray, np.ndarray],
+    state_port: OutputPort,
+    desired_port: OutputPort,
+    accel_port: OutputPort | None,
+    pid_systems: bool,
+) -> OutputPort:
+    """``InverseDynamicsController``'s control output: the model's inverse dynamics of the PID's
+    acceleration, gains ``(kp, ki, kd)`` (n each; 1/s^2, 1/s^3, 1/s), plus the reference
+    acceleration at ``accel_port`` where one is given.
+
+    Drake's own (its integrator's continuous state) with ``pid_systems`` or where ``ki`` has a
+    non-zero entry; otherwise :func:`_add_pd` (+ an ``Adder`` for the reference, as the
+    controller's) into :func:`_add_inverse_dynamics`: the same numbers bit for bit.
+    """
+    kp, ki, kd = gains
+    if pid_systems or np.any(ki):
+        idc = builder.AddSystem(InverseDynamicsController(ctrl_plant, kp, ki, kd, accel_port is not None))
+        builder.Connect(state_port, idc.get_input_port_estimated_state())
+        builder.Connect(desired_port, idc.get_input_port_desired_state())
+        if accel_port is not None:
+            builder.Connect(accel_port, idc.get_input_port_desired_acceleration())
+        return idc.get_output_port_control()
+    accel = _add_pd(builder, kp, kd, state_port, desired_port)
+    if accel_port is not None:  # (without one the controller's zero reference adds exactly nothing)
+        total = builder.AddSystem(Adder(2, len(kp)))
+        builder.Connect(accel, total.get_input_port(0))
+        builder.Connect(accel_port, total.get_input_port(1))
+        accel = total.get_output_port()
+    return _add_inverse_dynamics(builder, ctrl_plant, state_port, accel)
+
+
 def _add_ideal(
     builder: DiagramBuilder,
     ctrl_plant: MultibodyPlant,
@@ -235,21 +269,10 @@ def _add_ideal(
     """Inverse dynamics on the exact model with acceleration gains ``kp``, ``kd`` (1/s^2, 1/s)."""
     n = ctrl_plant.num_velocities()
     accel_src = builder.AddSystem(TrajectorySource(_dummy(n)))
-    if pid_systems:
-        idc = builder.AddSystem(
-            InverseDynamicsController(ctrl_plant, np.full(n, kp), np.zeros(n), np.full(n, kd), True)
-        )
-        builder.Connect(state_port, idc.get_input_port_estimated_state())
-        builder.Connect(state_src.get_output_port(), idc.get_input_port_desired_state())
-        builder.Connect(accel_src.get_output_port(), idc.get_input_port_desired_acceleration())
-        return ControlPath("ideal", time_step, state_src, accel_src, None, idc.get_output_port_control())
-    accel = builder.AddSystem(Adder(2, n))  # the PD's acceleration + the reference, as the controller's
-    builder.Connect(
-        _add_pd(builder, np.full(n, kp), np.full(n, kd), state_port, state_src.get_output_port()),
-        accel.get_input_port(0),
+    gains = (np.full(n, kp), np.zeros(n), np.full(n, kd))
+    tau = _add_idc(
+        builder, ctrl_plant, gains, state_port, state_src.get_output_port(), accel_src.get_output_port(), pid_systems
     )
-    builder.Connect(accel_src.get_output_port(), accel.get_input_port(1))
-    tau = _add_inverse_dynamics(builder, ctrl_plant, state_port, accel.get_output_port())
     return ControlPath("ideal", time_step, state_src, accel_src, None, tau)
 
 
@@ -297,20 +320,13 @@ def _add_position(
     pid_systems: bool,
 ) -> ControlPath:
     """Position commands at the interface's rate into a joint controller on the nominal model
-    (InverseDynamicsController with the interface's gains; with ``pid_systems`` Drake's own,
-    needed for ``ki > 0``), plus a torque feed-forward where the interface has a torque channel."""
+    (:func:`_add_idc` with the interface's gains), plus a torque feed-forward where the interface
+    has a torque channel."""
     n = ctrl_plant.num_velocities()
     if interface.kp is None or interface.kd is None:  # (InterfaceSpec checks it; for the type checker)
         raise ValueError("a position interface needs kp and kd")
-    kp, kd = np.full(n, interface.kp), np.full(n, interface.kd)
-    if pid_systems:
-        idc = builder.AddSystem(InverseDynamicsController(ctrl_plant, kp, np.full(n, interface.ki), kd, False))
-        builder.Connect(state_port, idc.get_input_port_estimated_state())
-        builder.Connect(state_src.get_output_port(), idc.get_input_port_desired_state())
-        control = idc.get_output_port_control()
-    else:  # (the controller's zero reference acceleration adds exactly nothing)
-        pd = _add_pd(builder, kp, kd, state_port, state_src.get_output_port())
-        control = _add_inverse_dynamics(builder, ctrl_plant, state_port, pd)
+    gains = (np.full(n, interface.kp), np.full(n, interface.ki), np.full(n, interface.kd))
+    control = _add_idc(builder, ctrl_plant, gains, state_port, state_src.get_output_port(), None, pid_systems)
     period = 1.0 / interface.rate_hz
     if not interface.torque_feedforward:
         return ControlPath("position", period, state_src, None, None, control)
