@@ -185,9 +185,8 @@ class Simulator:
         self._friction = built.friction
         if self._friction is not None:  # fixed by the monitor before every step
             plant = self.scene.plant
-            self._friction_in = plant.get_applied_generalized_force_input_port().FixValue(
-                self._pctx, np.zeros(plant.num_velocities())
-            )
+            self._friction_port = plant.get_applied_generalized_force_input_port()
+            self._friction_in = self._friction_port.FixValue(self._pctx, np.zeros(plant.num_velocities()))
             # Views of the fixed value and of the plant's state (Drake keeps both in place): the
             # monitor reads the arm's velocities and writes the torques without copies.
             self._friction_out = self._friction_in.GetMutableData().get_mutable_value().get_mutable_value()
@@ -295,15 +294,24 @@ class Simulator:
                 log["f"][j] = f
         if k % _CHECK_EVERY == 0 or k == log["last"]:
             x = plant.GetPositionsAndVelocities(ctx, self.scene.arm)
-            if (self._on_grid and abs(root.get_time() - t) > 1e-9) or (
-                self._friction is not None and not np.array_equal(x[self._n :], self._state[self._arm_v])
-            ):
+            if self._lost(root, x, t):
                 raise SimulationError(f"the monitor of {self.spec.name} lost its step or state (internal error)")
             failure = self._check(x, log["q_cmd"][k], log["f"][k], t)
             if failure:
                 log["failure"] = failure
                 return EventStatus.ReachedTermination(self._diagram, failure)
         return _SUCCEEDED
+
+    def _lost(self, root, x: np.ndarray, t: float) -> bool:
+        """Whether the monitor lost its step (the context's time is not sample ``t``'s) or a view
+        (the velocities it reads are not the plant's state ``x``'s, or the friction it writes is
+        not what the plant's input holds): checked every ``_CHECK_EVERY`` steps."""
+        if self._on_grid and abs(root.get_time() - t) > 1e-9:
+            return True
+        return self._friction is not None and not (
+            np.array_equal(x[self._n :], self._state[self._arm_v])
+            and np.array_equal(self._friction_port.Eval(self._pctx), self._friction_out)
+        )
 
     def _check(self, x: np.ndarray, q_cmd: np.ndarray, force: float, t: float) -> str:
         """Why the state ``x`` at time ``t`` means divergence ('' when it does not)."""

@@ -340,6 +340,18 @@ def test_the_fast_diagram_gives_the_reference_results_bit_for_bit(name, controll
         assert np.array_equal(getattr(fast, field), getattr(slow, field)), field
 
 
+@pytest.mark.parametrize("view", ["_state", "_friction_out"])
+def test_a_lost_state_or_friction_view_stops_the_run(view):
+    """The monitor reads the arm's velocities from a view of the plant's state and writes the
+    friction into a view of the plant's fixed input; a view that no longer is Drake's (here a
+    detached copy) is caught by the check every ``_CHECK_EVERY`` steps, not run on silently."""
+    _, _, plan, _ = _setup("iiwa", "real")
+    sim = Simulator(get_robot("iiwa"), SimSettings(controller="real"))
+    setattr(sim, view, getattr(sim, view).copy())
+    with pytest.raises(SimulationError, match="lost its step or state"):
+        sim.run(plan.trajectory)
+
+
 def test_free_motion_is_tracked_exactly():
     # Without contact the discrete references make the ideal 1 kHz loop follow the plan up to
     # the Coulomb friction its exact model lacks (measured 8.5e-6 rad; without the discrete
