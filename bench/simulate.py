@@ -86,6 +86,41 @@ def _compare(new: list[tuple[float, float]], old: list[tuple[float, float]], sam
     )
 
 
+def _misses(m) -> list[str]:
+    """The thresholds a run's measures ``m`` miss (empty when it meets them all)."""
+    bad = []
+    if not (m.tip_rms_mm <= 0.1 and m.tip_max_mm <= 0.3):
+        bad.append("tip error")
+    if not (m.down_contact_fraction >= 0.995 and m.up_contact_fraction <= 0.005):
+        bad.append("contact")
+    if m.strokes_drawn != m.strokes_planned:
+        bad.append("strokes")
+    if not m.ink_dtw_mm <= 0.5:
+        bad.append("ink dtw")
+    if m.saturated_fraction > 0.01:
+        bad.append("saturation")
+    return bad
+
+
+def _summary(rows: list[tuple]) -> None:
+    """Print the medians and the worst figures of a robot's rows (digit, duration, wall, CPU,
+    the two real-time rates, post, measure time, measures)."""
+    ms = [r[-1] for r in rows]
+    med = statistics.median
+    print(
+        f"median: duration {med(r[1] for r in rows):.2f} s, real-time rate {med(r[4] for r in rows):.2f}x wall "
+        f"({med(r[5] for r in rows):.2f}x CPU), post {med(r[6] for r in rows):.3f} s, "
+        f"measure {med(r[7] for r in rows):.3f} s"
+    )
+    print(
+        f"worst:  real-time rate {min(r[4] for r in rows):.2f}x wall ({min(r[5] for r in rows):.2f}x CPU), "
+        f"tip rms {max(m.tip_rms_mm for m in ms):.4f} mm, tip max {max(m.tip_max_mm for m in ms):.4f} mm, "
+        f"ink DTW {max(m.ink_dtw_mm for m in ms):.4f} mm, down contact {min(m.down_contact_fraction for m in ms):.5f}, "
+        f"up contact {max(m.up_contact_fraction for m in ms):.5f}, joint max {max(m.joint_max_rad for m in ms):.2e} rad, "
+        f"torque ratio {max(m.max_torque_ratio for m in ms):.3f}, saturated {max(m.saturated_fraction for m in ms):.4f}"
+    )
+
+
 def _bench_robot(
     spec,
     settings: SimSettings,
@@ -149,33 +184,11 @@ def _bench_robot(
             f"{m.up_contact_fraction:.5f}  {m.strokes_drawn}/{m.strokes_planned}      "
             f"{m.mean_force_n:6.2f}  {m.max_force_n:5.2f}  {m.max_torque_ratio:9.3f}  {m.saturated_fraction:9.4f}"
         )
-        bad = []
-        if not (m.tip_rms_mm <= 0.1 and m.tip_max_mm <= 0.3):
-            bad.append("tip error")
-        if not (m.down_contact_fraction >= 0.995 and m.up_contact_fraction <= 0.005):
-            bad.append("contact")
-        if m.strokes_drawn != m.strokes_planned:
-            bad.append("strokes")
-        if not m.ink_dtw_mm <= 0.5:
-            bad.append("ink dtw")
-        if m.saturated_fraction > 0.01:
-            bad.append("saturation")
+        bad = _misses(m)
         if bad:
             failures.append(f"{name} / {settings.controller} digit {d}: {', '.join(bad)}")
-    ms = [r[-1] for r in rows]
+    _summary(rows)
     med = statistics.median
-    print(
-        f"median: duration {med(r[1] for r in rows):.2f} s, real-time rate {med(r[4] for r in rows):.2f}x wall "
-        f"({med(r[5] for r in rows):.2f}x CPU), post {med(r[6] for r in rows):.3f} s, "
-        f"measure {med(r[7] for r in rows):.3f} s"
-    )
-    print(
-        f"worst:  real-time rate {min(r[4] for r in rows):.2f}x wall ({min(r[5] for r in rows):.2f}x CPU), "
-        f"tip rms {max(m.tip_rms_mm for m in ms):.4f} mm, tip max {max(m.tip_max_mm for m in ms):.4f} mm, "
-        f"ink DTW {max(m.ink_dtw_mm for m in ms):.4f} mm, down contact {min(m.down_contact_fraction for m in ms):.5f}, "
-        f"up contact {max(m.up_contact_fraction for m in ms):.5f}, joint max {max(m.joint_max_rad for m in ms):.2e} rad, "
-        f"torque ratio {max(m.max_torque_ratio for m in ms):.3f}, saturated {max(m.saturated_fraction for m in ms):.4f}"
-    )
     if ref is not None:
         _compare(new_rates, old_rates, same)
     if rec:
