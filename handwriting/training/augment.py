@@ -83,7 +83,8 @@ class _Draws:
 
 def _max3x3(x: torch.Tensor) -> torch.Tensor:
     """``nn.functional.max_pool2d(x, 3, stride=1, padding=1)`` bit for bit (x (..., H, W)), as the
-    maxima of shifted copies: about 15x faster than this torch build's kernel on the shared CPU."""
+    maxima of shifted copies: about 8x faster than this torch build's kernel on the shared CPU
+    (dilation and erosion of 64 images, one thread: 6.3 -> 0.8 ms CPU)."""
     h, w = x.shape[-2:]
     p = nn.functional.pad(x, (1, 1, 1, 1), value=-math.inf)
     rows = torch.maximum(torch.maximum(p[..., :, :w], p[..., :, 1 : w + 1]), p[..., :, 2 : w + 2])
