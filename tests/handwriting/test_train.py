@@ -277,12 +277,17 @@ def test_first_convolution_gradient_is_conv2d_s_to_float_rounding():
     ref = nn.Conv2d(1, 10, 5).double()
     ref.load_state_dict(conv.state_dict())
     ref(x.double()).backward(grad_out.double())
+    stock = nn.Conv2d(1, 10, 5)  # conv2d's own float32 gradients
+    stock.load_state_dict(conv.state_dict())
+    stock(x).backward(grad_out)
     y = _FirstConv.apply(x, conv.weight, conv.bias)
     assert torch.equal(y, conv(x))
     conv.zero_grad()
     y.backward(grad_out)
-    for got, want in ((conv.weight.grad, ref.weight.grad), (conv.bias.grad, ref.bias.grad)):
-        assert float((got.double() - want).abs().max() / want.abs().max()) < 2e-5
+    for name in ("weight", "bias"):
+        want = getattr(ref, name).grad
+        err = [float((getattr(c, name).grad.double() - want).abs().max() / want.abs().max()) for c in (conv, stock)]
+        assert err[0] < 2e-5 and err[0] <= 2 * err[1], (name, err)  # here 7.2e-6 / 6.2e-6, 1.4e-7 / 5.4e-6
     xr = x.clone().requires_grad_(True)  # an input with a gradient gets conv2d's
     _FirstConv.apply(xr, conv.weight, conv.bias).backward(grad_out)
     xc = x.clone().requires_grad_(True)
