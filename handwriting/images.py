@@ -145,12 +145,15 @@ def _restroke(canvas_mask: np.ndarray, radius: float, k: int) -> np.ndarray:
     # ridge's box and as far around it as the pen reaches (further on, the chamfer distance,
     # at least the larger of |dx| and |dy|, exceeds the pen), in whole k x k blocks.
     reach = radius + _RIDGE_OFFSET
-    m = int(np.ceil(reach)) + 1
     rx0, ry0, rx1, ry1 = _box(ridge)
-    bx0, by0 = max(0, x0 + rx0 - m) // k * k, max(0, y0 + ry0 - m) // k * k
-    bx1, by1 = -(-min(C, x0 + rx1 + m) // k) * k, -(-min(C, y0 + ry1 + m) // k) * k
+    ridge = ridge[ry0:ry1, rx0:rx1]
+    rx0, ry0, rx1, ry1 = x0 + rx0, y0 + ry0, x0 + rx1, y0 + ry1  # on the canvas
+    m = int(np.ceil(reach)) + 1
+    # that box grown by m, clipped to the canvas, its edges moved out to multiples of k
+    bx0, by0 = max(0, rx0 - m) // k * k, max(0, ry0 - m) // k * k
+    bx1, by1 = -(-min(C, rx1 + m) // k) * k, -(-min(C, ry1 + m) // k) * k
     near = np.ones((by1 - by0, bx1 - bx0), dtype=np.uint8)  # 0 on the ridge
-    near[y0 + ry0 - by0 : y0 + ry1 - by0, x0 + rx0 - bx0 : x0 + rx1 - bx0] = ~ridge[ry0:ry1, rx0:rx1]
+    near[ry0 - by0 : ry1 - by0, rx0 - bx0 : rx1 - bx0] = ~ridge
     dist = cv2.distanceTransform(near, cv2.DIST_L2, cv2.DIST_MASK_5)
     out = np.zeros((C // k, C // k), dtype=np.float32)
     out[by0 // k : by1 // k, bx0 // k : bx1 // k] = _block_mean(np.clip(reach - dist, 0.0, 1.0), k)
