@@ -538,6 +538,14 @@ def test_coulomb_friction_system_and_the_identified_panda_model():
     ctx = system.CreateDefaultContext()
     system.get_input_port(0).FixValue(ctx, np.r_[np.zeros(7), v])
     assert np.allclose(system.get_output_port(0).Eval(ctx), drive.friction_torque(v))
+    # The monitor's in-place torque: the system's output bit for bit, placed in the rows of an
+    # out_map (a holder's extra joint keeps its value); a map that is no placement is refused.
+    assert np.array_equal(system.torque(v), system.get_output_port(0).Eval(ctx))
+    placed, out = CoulombFriction(drive, out_map=np.eye(8)[:, :7]), np.full(8, 5.0)
+    assert placed.torque(v, out=out) is out
+    assert np.array_equal(out[:7], system.torque(v)) and out[7] == 5.0
+    with pytest.raises(ValueError, match="one row"):
+        CoulombFriction(drive, out_map=2 * np.eye(8)[:, :7])
     comp = CoulombFriction(drive, sign=-1.0)
     cctx = comp.CreateDefaultContext()
     comp.get_input_port(0).FixValue(cctx, np.r_[np.zeros(7), v])
