@@ -404,6 +404,8 @@ def main() -> None:
     ap.add_argument("--part-repeats", type=int, default=15, help="--recipe: calls of each changed part")
     ap.add_argument("--worker", nargs=5, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if (args.baseline or args.same_result) and not args.recipe:
+        ap.error("--baseline and --same-result go with --recipe")
     if args.worker:
         kind, cache, steps, out, threads = args.worker
         return worker(kind, Path(cache), int(steps), Path(out), int(threads))
