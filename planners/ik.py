@@ -84,6 +84,8 @@ class IKSettings:
     def __post_init__(self) -> None:
         if self.method not in ("tracker", "snopt"):
             raise InvalidPathError(f"unknown IK method {self.method!r} (choose from tracker, snopt)")
+        if not self.damping > 0.0:  # the damped step's system is then never singular (planners._np.solve1)
+            raise InvalidPathError(f"IK damping must be > 0 m, got {self.damping!r}")
 
 
 @dataclass(frozen=True, eq=False)

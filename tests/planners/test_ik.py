@@ -163,3 +163,9 @@ def test_a_joint_jump_is_refused():
     with pytest.raises(UnreachableError) as err:
         solver.solve(PenPlan.from_points(pts))
     assert err.value.index == 1 and "joint jump" in str(err.value)
+
+
+@pytest.mark.parametrize("damping", [0.0, -1e-4, float("nan")])
+def test_ik_settings_refuse_a_damping_that_is_not_positive(damping):
+    with pytest.raises(InvalidPathError, match="damping must be > 0"):
+        IKSettings(damping=damping)
