@@ -340,6 +340,26 @@ def test_the_fast_diagram_gives_the_reference_results_bit_for_bit(name, controll
         assert np.array_equal(getattr(fast, field), getattr(slow, field)), field
 
 
+def test_integral_action_keeps_drakes_controller_and_the_time_based_monitor(monkeypatch):
+    """A position interface with ``ki > 0`` (none ships one) keeps Drake's
+    ``InverseDynamicsController`` with its integrator's state: the monitor then finds its
+    samples by the context's time, and the run equals the reference diagram's bit for bit."""
+    import dataclasses
+
+    import robots.simulate as simulate_module
+
+    _, _, plan, plain = _setup("iiwa", "real")  # (before the patch: the shipped ki = 0)
+    iface = dataclasses.replace(simulate_module.interface_for("iiwa"), ki=300.0)
+    monkeypatch.setattr(simulate_module, "interface_for", lambda name: iface)
+    spec, settings = get_robot("iiwa"), SimSettings(controller="real")
+    sim, ref = Simulator(spec, settings), Simulator(spec, settings, reference=True)
+    assert sim._root.num_continuous_states() == spec.dof and not sim._on_grid and sim._friction is not None
+    fast, slow = sim.run(plan.trajectory), ref.run(plan.trajectory)
+    assert not np.array_equal(fast.q, plain.q)  # the integral action acts
+    for field in ("q", "tau_cmd", "contact_force"):
+        assert np.array_equal(getattr(fast, field), getattr(slow, field)), field
+
+
 @pytest.mark.parametrize("view", ["_state", "_friction_out"])
 def test_a_lost_state_or_friction_view_stops_the_run(view):
     """The monitor reads the arm's velocities from a view of the plant's state and writes the
