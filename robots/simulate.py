@@ -150,6 +150,8 @@ class Simulator:
     reference : bool
         Build the diagram as before it was made faster (see
         :func:`robots.sim_diagram.build_writing_diagram`): the same results bit for bit, slower.
+        A test oracle, kept for tests/robots/test_simulate.py and ``bench/simulate.py --compare``
+        only; the pipeline never builds it.
 
     Attributes
     ----------
