@@ -23,6 +23,8 @@ from handwriting.image_settings import DEFAULT_SETTINGS, ImageSource, Polarity, 
 
 __all__ = ["Ink", "find_ink", "ink_mask", "medial_ridge", "stroke_width", "medial_axis_points"]
 
+_SQUARE3 = np.ones((3, 3), np.uint8)  # the 3 x 3 structuring element (dilations)
+
 
 @dataclass
 class Ink:
@@ -51,7 +53,7 @@ class Ink:
         soft = self.ink[y0:y1, x0:x1] * np.float32(1.0 / self.level)
         np.minimum(soft, np.float32(1.0), out=soft)
         if self.keep_lut is not None or self.region is not None:
-            near = cv2.dilate(self.keep(y0, y1, x0, x1).astype(np.uint8), np.ones((3, 3), np.uint8))
+            near = cv2.dilate(self.keep(y0, y1, x0, x1).astype(np.uint8), _SQUARE3)
             soft *= near
         return soft
 
@@ -173,9 +175,6 @@ def medial_ridge(dt: np.ndarray, tol: float = 0.5, prune: float = 0.4) -> tuple[
     return ridge & (dt >= prune * med), med
 
 
-_SQUARE3 = np.ones((3, 3), np.uint8)
-
-
 def medial_axis_points(
     image: np.ndarray, *, threshold: float = 0.5, upsample: int = 4, grid_px: float = 0.5
 ) -> np.ndarray:
@@ -283,7 +282,7 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
     paper = f - r
     found = r > max(0.5 * float(r.max()), 0.5 * s.min_contrast)
     if found.any():
-        rough = cv2.dilate(found.astype(np.uint8), np.ones((3, 3), np.uint8))
+        rough = cv2.dilate(found.astype(np.uint8), _SQUARE3)
         k = min(_odd(0.5 * max(f.shape)), 255)
         share = cv2.blur(rough.astype(np.float32), (k, k), borderType=cv2.BORDER_REPLICATE)
         again = _median_background(f, rough.astype(bool), frac=0.5)
