@@ -71,22 +71,42 @@ def _blocks(a: np.ndarray, k: int) -> np.ndarray:
     return a.reshape(a.shape[0] // k, k, a.shape[1] // k, k)
 
 
+def _plain_median(v: np.ndarray) -> float:
+    return float(np.median(v))
+
+
+def _plain_block_mean(a: np.ndarray, k: int) -> np.ndarray:
+    return _blocks(a, k).mean(axis=(1, 3))
+
+
+def _plain_block_min_max(a: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    return _blocks(a, k).min(axis=(1, 3)), _blocks(a, k).max(axis=(1, 3))
+
+
 @contextlib.contextmanager
 def reference_steps() -> Iterator[None]:
-    """Preprocessing with the plain computations its exact short cuts replace (the old way)."""
-    saved = [(K, "_median_blur"), (K, "_box"), (I, "_box"), (I, "_restroke"), (F, "_block_min_max")]
-    saved += [(mod, name) for mod in (F, K) for name in ("_median",)] + [(F, "_block_mean"), (I, "_block_mean")]
-    before = [getattr(mod, name) for mod, name in saved]
-    K._median_blur = cv2.medianBlur
-    K._median = F._median = lambda v: float(np.median(v))
-    K._box = I._box = _box_any
-    I._restroke = I._restroke_full
-    F._block_mean = I._block_mean = lambda a, k: _blocks(a, k).mean(axis=(1, 3))
-    F._block_min_max = lambda a, k: (_blocks(a, k).min(axis=(1, 3)), _blocks(a, k).max(axis=(1, 3)))
+    """Preprocessing with the plain computations its exact short cuts replace (the old way).
+
+    Each short cut is swapped out under every module's name for it; a name a module no longer
+    has is an error (else the "old way" would silently be the new one)."""
+    plain = {
+        (K, "_median_blur"): cv2.medianBlur,
+        (F, "_median"): _plain_median,
+        (K, "_median"): _plain_median,
+        (K, "_box"): _box_any,
+        (I, "_box"): _box_any,
+        (I, "_restroke"): I._restroke_full,
+        (F, "_block_mean"): _plain_block_mean,
+        (I, "_block_mean"): _plain_block_mean,
+        (F, "_block_min_max"): _plain_block_min_max,
+    }
+    before = {(mod, name): getattr(mod, name) for mod, name in plain}  # AttributeError if renamed
+    for (mod, name), fn in plain.items():
+        setattr(mod, name, fn)
     try:
         yield
     finally:
-        for (mod, name), fn in zip(saved, before):
+        for (mod, name), fn in before.items():
             setattr(mod, name, fn)
 
 
