@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -28,6 +27,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from bench.timing import load_average  # noqa: E402
 
 
 def make_inputs(folder: Path, n: int, seed: int = 11) -> None:
@@ -66,16 +68,12 @@ def run_batch(inputs: Path, out: Path, workers: int) -> dict:
     return {"wall": wall, "rc": proc.returncode, "run": run, "stages": stages, "out": proc.stdout.strip()}
 
 
-def load() -> str:
-    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg()) + f" ({os.cpu_count()} CPUs)"
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--images", type=int, default=20)
     ap.add_argument("--repeats", type=int, default=1)
     args = ap.parse_args()
-    print(load())
+    print(load_average())
     rows: dict[int, list[dict]] = {1: [], 2: []}
     reruns = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -113,7 +111,7 @@ def main() -> None:
         f"{whole:.2f}x for the whole command (Ray start and pipeline setup included)"
     )
     print(f"rerun (all done items skipped): {100 * med(reruns):.1f} % of the first run's time (goal < 10 %)")
-    print(load())
+    print(load_average())
 
 
 if __name__ == "__main__":

@@ -44,7 +44,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.timing import baseline_tree, times_ms  # noqa: E402
+from bench.timing import baseline_tree, load_average, times_ms  # noqa: E402
 from handwriting.stages import TIMED_STAGES  # noqa: E402
 
 STAGES = (*TIMED_STAGES, "write")  # report.json's timing_s keys but "total"
@@ -65,11 +65,6 @@ OLD_NEW_IMPORTS = (
     ("toppra plainly, with matplotlib (old)", "import toppra, toppra.algorithm, toppra.constraint"),
     ("toppra via planners._toppra (new)", "from planners._toppra import toppra"),
 )
-
-
-def load() -> str:
-    a, b, c = os.getloadavg()
-    return f"load average {a:.2f} {b:.2f} {c:.2f} on {os.cpu_count()} CPUs"
 
 
 def env() -> dict[str, str]:
@@ -288,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     image = args.image.resolve()
-    print(load())
+    print(load_average())
     with tempfile.TemporaryDirectory(prefix="bench-e2e-") as d:
         tmp = Path(d)
         print("imports (fresh interpreter each time):")
@@ -318,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     print("goals (medians):")
     for text, ok in checks:
         print(f"  {'PASS' if ok else 'FAIL'}: {text}")
-    print(load())
+    print(load_average())
     return 0 if all(ok for _, ok in checks) else 1
 
 

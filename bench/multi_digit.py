@@ -36,6 +36,7 @@ sys.path.insert(0, str(REPO))
 
 from PIL import Image  # noqa: E402
 
+from bench.timing import load_average  # noqa: E402
 from examples.make_examples import number_page  # noqa: E402
 from handwriting.pipeline import Pipeline, RunConfig, run  # noqa: E402
 
@@ -52,10 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--simulate", action="store_true")
     args = ap.parse_args(argv)
     counts = [int(c) for c in args.digits.split(",")]
-    a, b, c = os.getloadavg()
     print(
-        f"load average {a:.2f} {b:.2f} {c:.2f} on {os.cpu_count()} CPUs; robot {args.robot}, "
-        f"digits {args.height_mm:g} mm tall, {args.repeats} runs each (medians)"
+        f"{load_average()}; robot {args.robot}, digits {args.height_mm:g} mm tall, {args.repeats} runs each (medians)"
     )
     t0 = time.perf_counter()
     pipe = Pipeline(args.robot, simulate=args.simulate)
@@ -115,8 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             f"GOAL {args.robot} {n} digits: extra planning (ik+retime) per extra digit {extra:.1f} ms; "
             f"goal <= {EXTRA_GOAL_MS:g} ms: {verdict}"
         )
-    a, b, c = os.getloadavg()
-    print(f"load average {a:.2f} {b:.2f} {c:.2f}")
+    print(load_average())
     return 0
 
 

@@ -11,6 +11,7 @@ whether they run as ``python bench/NAME.py`` or from another folder.)
 from __future__ import annotations
 
 import io
+import os
 import subprocess
 import tarfile
 import time
@@ -18,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["baseline_tree", "times_ms"]
+__all__ = ["baseline_tree", "load_average", "times_ms"]
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -45,3 +46,9 @@ def baseline_tree(rev: str, folder: Path) -> Path:
     with tarfile.open(fileobj=io.BytesIO(data)) as tar:
         tar.extractall(folder, filter="data")
     return folder
+
+
+def load_average() -> str:
+    """The machine's 1, 5 and 15 minute load averages and its CPU count, for a bench's output."""
+    a, b, c = os.getloadavg()
+    return f"load average {a:.2f} {b:.2f} {c:.2f} on {os.cpu_count()} CPUs"

@@ -225,10 +225,6 @@ def _run_worker(tree: Path, kind: str, cache: Path, steps: int, out: Path, threa
         raise SystemExit(f"worker in {tree} failed ({p.returncode}): {p.stderr.strip()[-800:]}")
 
 
-def _load() -> str:
-    return "load average " + " / ".join(f"{x:.1f}" for x in os.getloadavg())
-
-
 def _differences(old: dict, new: dict) -> str:
     """The largest relative differences of two check runs' step losses and weights."""
     lo, ln = old["losses"], new["losses"]
@@ -321,7 +317,9 @@ def parts(repeats: int) -> None:
             lambda: (_max3x3(img), -_max3x3(-img)),
         ),
     }
-    print(f"the parts, old way / new way alternately, {repeats} times, 1 thread, CPU ms; {_load()}")
+    from bench.timing import load_average
+
+    print(f"the parts, old way / new way alternately, {repeats} times, 1 thread, CPU ms; {load_average()}")
     for name, (old, new) in cases.items():
         m = _alternating({"old": old, "new": new}, repeats)
         print(f"  {name:32s} old {m['old'] * 1e3:7.2f}  new {m['new'] * 1e3:7.2f}  ratio {m['old'] / m['new']:5.2f}x")
@@ -344,7 +342,6 @@ def recipe(args: argparse.Namespace) -> None:
         cache = tmp / "recipe.pkl"
         print(f"shipped recipe (run 4), data / {args.scale}: {prepare_recipe(cfg, cache)}")
         revs = dict.fromkeys(r for r in (args.baseline, args.same_result) if r)
-        sys.path.append(str(REPO))  # appended: a baseline worker's PYTHONPATH tree stays first
         from bench.timing import baseline_tree
 
         old = {rev: baseline_tree(rev, tmp / f"rev{i}" / "baseline") for i, rev in enumerate(revs)}
@@ -357,8 +354,10 @@ def recipe(args: argparse.Namespace) -> None:
 
 def _time_trees(trees: dict[str, Path], cache: Path, args: argparse.Namespace, batch: int) -> None:
     """``args.pairs`` timing workers per tree, alternating: step, validation, epoch and the ratio."""
+    from bench.timing import load_average
+
     tmp = cache.parent
-    print(f"{args.pairs} x {args.steps} steps per tree, alternating, 1 thread, CPU time; {_load()}")
+    print(f"{args.pairs} x {args.steps} steps per tree, alternating, 1 thread, CPU time; {load_average()}")
     res: dict[str, list[dict]] = {k: [] for k in trees}
     for i in range(args.pairs):
         for name, tree in trees.items():
@@ -381,7 +380,7 @@ def _time_trees(trees: dict[str, Path], cache: Path, args: argparse.Namespace, b
         )
     if len(epochs) == 2:
         (so, eo), (sn, en) = epochs.values()
-        print(f"  ratio baseline / this tree: step {so / sn:.2f}x, epoch {eo / en:.2f}x; {_load()}")
+        print(f"  ratio baseline / this tree: step {so / sn:.2f}x, epoch {eo / en:.2f}x; {load_average()}")
 
 
 def main() -> None:
@@ -409,6 +408,9 @@ def main() -> None:
     if args.worker:
         kind, cache, steps, out, threads = args.worker
         return worker(kind, Path(cache), int(steps), Path(out), int(threads))
+    # bench.timing only here, in the main process: a worker runs with a baseline tree first on its
+    # path, whose bench/ may lack what this tree's has
+    sys.path.insert(0, str(REPO))
     if args.recipe:
         parts(args.part_repeats)
         return recipe(args)
