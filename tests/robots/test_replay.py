@@ -8,6 +8,7 @@ import signal
 import subprocess
 import time
 from pathlib import Path
+from typing import IO
 
 import cv2
 import numpy as np
@@ -79,7 +80,7 @@ def _chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def _screenshot(browser: str, html: Path, png: Path, profile: Path, budget_ms: int) -> subprocess.Popen:
+def _screenshot(browser: str, html: Path, png: Path, profile: Path, budget_ms: int, log: IO[bytes]) -> subprocess.Popen:
     return subprocess.Popen(
         [
             browser,
@@ -95,10 +96,14 @@ def _screenshot(browser: str, html: Path, png: Path, profile: Path, budget_ms: i
             f"--screenshot={png}",
             "--window-size=640,480",
             f"--virtual-time-budget={budget_ms}",
+            # Without it Chromium 156 hung (no screenshot, 30 s) in 4 of 10 tries with WebGL
+            # under virtual time while another one ran; with it, 40 of 40 wrote the same bytes.
+            "--run-all-compositor-stages-before-draw",
+            "--enable-unsafe-swiftshader",  # software WebGL, opted in (its silent fallback is deprecated)
             html.resolve().as_uri(),
         ],
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stderr=log,
         start_new_session=True,  # its own process group: killed whole if it hangs
     )
 
@@ -110,7 +115,8 @@ def _take_screenshot(browser: str, html: Path, png: Path, work: Path, budget_ms:
     repeated (``tries`` in all)."""
     for k in range(tries):
         png.unlink(missing_ok=True)
-        proc = _screenshot(browser, html, png, work / f"profile-{k}", budget_ms)
+        with open(work / f"chromium-{k}.log", "wb") as log:
+            proc = _screenshot(browser, html, png, work / f"profile-{k}", budget_ms, log)
         t_end, last, stable_since = time.monotonic() + 60.0, -1, 0.0
         try:
             while proc.poll() is None and time.monotonic() < t_end:
@@ -127,7 +133,8 @@ def _take_screenshot(browser: str, html: Path, png: Path, work: Path, budget_ms:
             proc.wait()
         if png.exists() and png.stat().st_size > 0 and cv2.imread(str(png)) is not None:
             return
-    pytest.fail(f"headless Chromium wrote no screenshot of {html} in {tries} tries")
+    tail = (work / f"chromium-{tries - 1}.log").read_text(errors="replace").splitlines()[-3:]
+    pytest.fail(f"headless Chromium wrote no screenshot of {html} in {tries} tries; its last log lines: {tail}")
 
 
 def _count(img: np.ndarray, rgb: tuple[int, int, int], tol: int) -> int:
