@@ -37,10 +37,50 @@ BAG_TOPIC = "/joint_trajectory"
 BAG_MSGTYPE = "trajectory_msgs/msg/JointTrajectory"
 
 
-def _typestore():
+def _bag_types() -> dict:
+    """The definitions of the bag's message type and the types it holds (those of ROS 2 Humble,
+    as rosbags' ``Stores.ROS2_HUMBLE`` has them; ``Time`` and ``Duration`` are built in)."""
+    from rosbags.interfaces import Nodetype as T
+
+    f64s = (T.SEQUENCE, ((T.BASE, ("float64", 0)), 0))
+    return {
+        "std_msgs/msg/Header": (
+            [],
+            [("stamp", (T.NAME, "builtin_interfaces/msg/Time")), ("frame_id", (T.BASE, ("string", 0)))],
+        ),
+        "trajectory_msgs/msg/JointTrajectoryPoint": (
+            [],
+            [
+                ("positions", f64s),
+                ("velocities", f64s),
+                ("accelerations", f64s),
+                ("effort", f64s),
+                ("time_from_start", (T.NAME, "builtin_interfaces/msg/Duration")),
+            ],
+        ),
+        BAG_MSGTYPE: (
+            [],
+            [
+                ("header", (T.NAME, "std_msgs/msg/Header")),
+                ("joint_names", (T.SEQUENCE, ((T.BASE, ("string", 0)), 0))),
+                ("points", (T.SEQUENCE, ((T.NAME, "trajectory_msgs/msg/JointTrajectoryPoint"), 0))),
+            ],
+        ),
+    }
+
+
+def _typestore(humble: bool = False):
+    """A rosbags type store with the bag's types: rosbags' empty store plus :func:`_bag_types`
+    (~2 ms), or with ``humble`` the whole ROS 2 Humble store (loads the Dashing, Eloquent, Foxy
+    and Galactic stores it is built on: ~0.1 s; kept as the reference the test and
+    ``bench/e2e.py`` compare with: the same bag bytes)."""
     from rosbags.typesys import Stores, get_typestore
 
-    return get_typestore(Stores.ROS2_HUMBLE)
+    if humble:
+        return get_typestore(Stores.ROS2_HUMBLE)
+    ts = get_typestore(Stores.EMPTY)
+    ts.register(_bag_types())
+    return ts
 
 
 def _message(ts, names: Sequence[str], t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):

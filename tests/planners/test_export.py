@@ -77,6 +77,30 @@ def get_spec():
     return get_robot("panda")
 
 
+def test_the_bags_own_typestore_writes_the_humble_stores_bytes(plan, tmp_path, monkeypatch):
+    """The bag's typestore (rosbags' empty store plus the bag's types) has Humble's definitions
+    of every type it holds, and the bag it writes equals, file by file and byte for byte, the
+    one written with the whole ROS 2 Humble store (schema text, type hash, message)."""
+    import planners.export as export
+
+    own, humble = export._typestore(), export._typestore(humble=True)
+    assert sorted(own.fielddefs) == sorted(
+        {BAG_MSGTYPE, "std_msgs/msg/Header", "trajectory_msgs/msg/JointTrajectoryPoint"}
+        | {"builtin_interfaces/msg/Time", "builtin_interfaces/msg/Duration"}
+    )
+    for name, fields in own.fielddefs.items():
+        assert fields == humble.fielddefs[name], name
+    assert own.generate_msgdef(BAG_MSGTYPE, ros_version=2) == humble.generate_msgdef(BAG_MSGTYPE, ros_version=2)
+    assert own.hash_rihs01(BAG_MSGTYPE) == humble.hash_rihs01(BAG_MSGTYPE)
+    write_joint_bag(plan.trajectory, tmp_path / "own")
+    monkeypatch.setattr(export, "_typestore", lambda: humble)
+    write_joint_bag(plan.trajectory, tmp_path / "humble")
+    files = sorted(p.name for p in (tmp_path / "own").iterdir())
+    assert files == sorted(p.name for p in (tmp_path / "humble").iterdir()) and len(files) == 2
+    for name in files:
+        assert (tmp_path / "own" / name).read_bytes() == (tmp_path / "humble" / name).read_bytes(), name
+
+
 def test_bad_bags(plan, tmp_path):
     (tmp_path / "exists").mkdir()
     with pytest.raises(FileExistsError):
