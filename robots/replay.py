@@ -30,6 +30,7 @@ import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -44,9 +45,12 @@ from pydrake.geometry import (
 from pydrake.systems.framework import DiagramBuilder
 
 from common.files import atomic_write_bytes
+from robots.measure import paper_coordinates, resample_polyline, runs
 from robots.registry import RobotSpec
 from robots.scene import build_scene
-from robots.simulate import SimResult, paper_coordinates, resample_polyline, runs
+
+if TYPE_CHECKING:
+    from robots.sim_result import SimResult
 
 __all__ = [
     "ReplayInfo",
