@@ -27,9 +27,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.solvers import SnoptSolver
 
 from planners._np import solve1
 from planners.errors import InvalidPathError, UnreachableError
@@ -143,6 +141,29 @@ class JointPath:
         return float(np.abs(np.diff(self.q, axis=0)).max())
 
 
+class _Fallback:
+    """The fallback program of a :class:`JointPathSolver`: one ``InverseKinematics`` (joint
+    limits, the tip and the pen's top in boxes, a quadratic cost toward a reference) and SNOPT,
+    reused with the bounds and cost updated per waypoint. Built when a first waypoint needs it,
+    so that plans the tracker solves alone do not import Drake's inverse kinematics and solvers
+    (~35 ms of a command's start)."""
+
+    def __init__(self, scene: Scene, cost_weight: float):
+        from pydrake.multibody.inverse_kinematics import InverseKinematics
+        from pydrake.solvers import SnoptSolver
+
+        plant = scene.plant
+        world = plant.world_frame()
+        n = plant.num_positions()
+        self.ik = InverseKinematics(plant, with_joint_limits=True)
+        self.qvar = self.ik.q()
+        zero = np.zeros(3)
+        self.c_tip = self.ik.AddPositionConstraint(scene.pen_tip_frame, zero, world, zero, zero)
+        self.c_top = self.ik.AddPositionConstraint(scene.pen_body.body_frame(), zero, world, zero, zero)
+        self.cost = self.ik.prog().AddQuadraticErrorCost(cost_weight * np.eye(n), np.zeros(n), self.qvar)
+        self.snopt = SnoptSolver()
+
+
 class JointPathSolver:
     """Solves pen plans into joint paths for one robot (build once, solve many).
 
@@ -168,16 +189,7 @@ class JointPathSolver:
         self._hi = spec.q_upper.copy()
         self._n = plant.num_positions()
         self._lam2 = self.settings.damping**2 * np.eye(6)
-        # The fallback program: built once, bounds and cost updated per waypoint.
-        ik = InverseKinematics(plant, with_joint_limits=True)
-        self._ik = ik
-        self._qvar = ik.q()
-        zero = np.zeros(3)
-        self._c_tip = ik.AddPositionConstraint(self._tip, zero, self._world, zero, zero)
-        self._c_top = ik.AddPositionConstraint(self.scene.pen_body.body_frame(), zero, self._world, zero, zero)
-        w = self.settings.cost_weight
-        self._cost = ik.prog().AddQuadraticErrorCost(w * np.eye(self._n), np.zeros(self._n), self._qvar)
-        self._snopt = SnoptSolver()
+        self._fallback: _Fallback | None = None  # built by the first waypoint that needs it
 
     # ----------------------------------------------------------------------------------------
     # Forward kinematics
@@ -248,13 +260,16 @@ class JointPathSolver:
         return q, e, False
 
     def _snopt_solve(self, target: np.ndarray, q_ref: np.ndarray) -> tuple[np.ndarray, bool]:
+        if self._fallback is None:
+            self._fallback = _Fallback(self.scene, self.settings.cost_weight)
+        fb = self._fallback
         tol = self.settings.snopt_tol_m
-        self._c_tip.evaluator().set_bounds(target[:3] - tol, target[:3] + tol)
-        self._c_top.evaluator().set_bounds(target[3:] - tol, target[3:] + tol)
+        fb.c_tip.evaluator().set_bounds(target[:3] - tol, target[:3] + tol)
+        fb.c_top.evaluator().set_bounds(target[3:] - tol, target[3:] + tol)
         w = self.settings.cost_weight
-        self._cost.evaluator().UpdateCoefficients(2 * w * np.eye(self._n), -2 * w * q_ref, w * float(q_ref @ q_ref))
-        result = self._snopt.Solve(self._ik.prog(), q_ref, None)
-        return result.GetSolution(self._qvar), bool(result.is_success())
+        fb.cost.evaluator().UpdateCoefficients(2 * w * np.eye(self._n), -2 * w * q_ref, w * float(q_ref @ q_ref))
+        result = fb.snopt.Solve(fb.ik.prog(), q_ref, None)
+        return result.GetSolution(fb.qvar), bool(result.is_success())
 
     def solve_point(self, p: np.ndarray, q_seed: np.ndarray, normal=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, float, bool]:
         """Joints for one tip position ``p`` (3,) near ``q_seed`` (n,).
