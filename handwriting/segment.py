@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.ndimage import find_objects
 
 from handwriting.errors import NoDigitsError
 from handwriting.image_files import decode, to_grey
@@ -119,13 +118,38 @@ class NumberSettings:
 DEFAULT_NUMBER = NumberSettings()
 
 
+def _find_objects(labels: np.ndarray) -> list[tuple[slice, slice] | None]:
+    """The box of every component of a label image (int (h, w), 0 = paper, labels >= 0): for
+    label ``k`` (1 .. max), item ``k - 1`` is ``(rows, cols)`` slices (exclusive ends), None
+    when ``k`` does not occur. The same as ``scipy.ndimage.find_objects`` (tested), which would
+    cost the run the import of ``scipy.ndimage`` (~45 ms); as fast (~0.3 ms at 400 x 400)."""
+    ink = labels > 0
+    rows = np.flatnonzero(ink.any(axis=1))
+    if not rows.size:
+        return []
+    cols = np.flatnonzero(ink.any(axis=0))
+    r0, c0 = int(rows[0]), int(cols[0])
+    window = (slice(r0, int(rows[-1]) + 1), slice(c0, int(cols[-1]) + 1))
+    ys, xs = np.nonzero(ink[window])
+    lab = labels[window][ys, xs]
+    n = int(lab.max()) + 1
+    lo_y, hi_y = np.full(n, labels.size, np.intp), np.full(n, -1, np.intp)
+    lo_x, hi_x = lo_y.copy(), hi_y.copy()
+    np.minimum.at(lo_y, lab, ys)
+    np.maximum.at(hi_y, lab, ys)
+    np.minimum.at(lo_x, lab, xs)
+    np.maximum.at(hi_x, lab, xs)
+    boxes = zip(lo_y[1:].tolist(), hi_y[1:].tolist(), lo_x[1:].tolist(), hi_x[1:].tolist())
+    return [(slice(r0 + y0, r0 + y1 + 1), slice(c0 + x0, c0 + x1 + 1)) if y1 >= 0 else None for y0, y1, x0, x1 in boxes]
+
+
 def _column_groups(ink: Ink, min_overlap: float) -> list[np.ndarray]:
     """The kept ink components grouped by their column ranges, left to right.
 
     Components whose column ranges overlap by at least ``min_overlap`` of the narrower range
     belong to one group. Returns one component look-up table (bool (n,)) per group.
     """
-    objects = find_objects(ink.labels)
+    objects = _find_objects(ink.labels)
     n = len(objects) + 1
     kept = _lut(ink)
     kept[0] = False
@@ -394,7 +418,7 @@ def _row_lines(ink: Ink, ns: NumberSettings, max_pieces: int) -> list[np.ndarray
     per line; a single line when the writing has no band of paper across it, or when there are
     more than ``max_pieces`` digit-sized pieces (noise: judged as a whole).
     """
-    objects = find_objects(ink.labels)
+    objects = _find_objects(ink.labels)
     n = len(objects) + 1
     kept = _lut(ink)
     kept[0] = False

@@ -4,7 +4,7 @@
   velocity and acceleration limits and an optional bound on the path speed
   (:func:`constant_bound`, :func:`tip_speed_bound`), by a solver that uses the structure of
   these constraints (the default) or by the toppra library (:func:`joint_constraints`, cached,
-  and :class:`PathSpeedBound`);
+  and a path-speed bound; toppra is imported only for this solver);
 * :func:`time_law`: the grid times and constant path accelerations of such a profile;
 * :func:`trapezoid`, :func:`straight_bounds`: the exact profile of a straight joint move.
 
@@ -14,6 +14,7 @@ second, limits in rad/s and rad/s^2. Used by :mod:`planners.retime`.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import Any, Literal
@@ -21,12 +22,10 @@ from typing import Any, Literal
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from planners._toppra import toppra  # toppra without matplotlib (see there)
 from planners.errors import LimitsError
 
 __all__ = [
     "TipGain",
-    "PathSpeedBound",
     "joint_constraints",
     "constant_bound",
     "tip_speed_bound",
@@ -61,21 +60,34 @@ TipGain = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """``gain(q (N, n), dq_ds (N, n)) -> (N,)``: pen-tip speed per unit path speed, |J(q) dq/ds|."""
 
 
-_LinearConstraint: Any = toppra.constraint.LinearConstraint
+def _toppra() -> Any:
+    """The toppra library (imported on first use, through :mod:`planners._toppra`: only the
+    ``"toppra"`` solver needs it, and its import costs a command ~10 ms)."""
+    from planners._toppra import toppra  # toppra without matplotlib (see there)
+
+    return toppra
 
 
-class PathSpeedBound(_LinearConstraint):
-    """TOPP-RA constraint sd <= bound(s) with ``bound`` evaluated at the grid points."""
+@functools.cache
+def _path_speed_bound() -> type:
+    """The class of a toppra constraint sd <= bound(s) (made once, when first asked for: it
+    subclasses toppra's ``LinearConstraint``)."""
+    toppra = _toppra()
 
-    def __init__(self, bound: Callable[[np.ndarray], np.ndarray]):
-        super().__init__()
-        self.dof = -1
-        self._bound = bound
+    class PathSpeedBound(toppra.constraint.LinearConstraint):
+        """TOPP-RA constraint sd <= bound(s) with ``bound`` evaluated at the grid points."""
 
-    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-        ub = np.asarray(self._bound(np.asarray(gridpoints, float)), float)
-        xbound = np.column_stack([np.zeros(len(ub)), ub * ub])
-        return None, None, None, None, None, None, xbound
+        def __init__(self, bound: Callable[[np.ndarray], np.ndarray]):
+            super().__init__()
+            self.dof = -1
+            self._bound = bound
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            ub = np.asarray(self._bound(np.asarray(gridpoints, float)), float)
+            xbound = np.column_stack([np.zeros(len(ub)), ub * ub])
+            return None, None, None, None, None, None, xbound
+
+    return PathSpeedBound
 
 
 _CONSTRAINTS: dict[bytes, list] = {}
@@ -86,6 +98,7 @@ def joint_constraints(vl: np.ndarray, al: np.ndarray) -> list:
     key = np.r_[vl, al].tobytes()
     found = _CONSTRAINTS.get(key)
     if found is None:
+        toppra = _toppra()
         found = [
             toppra.constraint.JointVelocityConstraint(np.column_stack([-vl, vl])),
             toppra.constraint.JointAccelerationConstraint(
@@ -110,9 +123,10 @@ def constant_bound(cap: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
 def _toppra_library(path: CubicSpline, grid: np.ndarray, vl, al, speed_bound) -> np.ndarray | None:
     """toppra's own TOPP-RA (seidel solver, interpolation discretisation) on ``grid``: the path
     speeds (N,), or None when it finds none."""
+    toppra = _toppra()
     constraints = joint_constraints(vl, al)
     if speed_bound is not None:
-        constraints = constraints + [PathSpeedBound(speed_bound)]
+        constraints = constraints + [_path_speed_bound()(speed_bound)]
     inst = toppra.algorithm.TOPPRA(
         constraints,
         toppra.SplineInterpolator(path.x, path(path.x)),
