@@ -24,7 +24,6 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -192,7 +191,7 @@ def write_path_svg(path: str | os.PathLike, strokes_mm: Sequence[np.ndarray], si
         if len(pts) < 2:
             continue
         coords = " ".join(f"{x:.4f},{y:.4f}" for x, y in pts)
-        lines.append(f"<polyline id={quoteattr(f'stroke{i}')} points={quoteattr(coords)}/>")
+        lines.append(f'<polyline id="stroke{i}" points="{coords}"/>')  # numbers only: nothing to escape
         count += 1
     lines += ["</g>", "</svg>", ""]
     atomic_write_text(Path(path), "\n".join(lines))
