@@ -1,6 +1,6 @@
 """The whole ``handwrite`` command as a user runs it, its stages, and the speed goals (issue 13).
 
-    python bench/e2e.py [--image examples/digit3.png] [--robot iiwa] [--runs 5] [--repeats 10] [--baseline REV]
+    python bench/e2e.py [--image examples/digit3.png] [--robot iiwa] [--runs 5] [--repeats 10] [--baseline REV] [--commands-only]
 
 1. Imports, each in a fresh interpreter (median of ``--runs``): the interpreter alone, the
    modules a run loads (in load order, each counting what is not loaded yet), and the old way
@@ -9,7 +9,8 @@
 2. The whole command in a subprocess, the console script as installed (``handwrite --robot R
    IMAGE --out DIR``), ``--runs`` times, and the same with ``--no-sim``: median wall time
    (interpreter, imports, setup, run, files, exit) and the stage times of report.json; with
-   ``--baseline REV`` also the tree at git revision REV against this one, alternately.
+   ``--baseline REV`` also the tree at git revision REV against this one, alternately, both
+   commands (with ``--commands-only`` nothing but these commands: no 1., 3. or 4.).
 3. In one process: :class:`handwriting.pipeline.Pipeline` set up once, then ``--repeats`` runs
    of the same image; median of each stage, and the wall time of a run against the sum of its
    stages (the second and later runs must pay no setup).
@@ -156,18 +157,18 @@ def whole_command(image: Path, robot: str, runs: int, extra: list[str], tmp: Pat
     return w, med
 
 
-def against_baseline(rev: str, image: Path, robot: str, runs: int, tmp: Path) -> None:
-    """The whole command of the tree at git revision ``rev`` (``git archive``; or ``rev`` is a
-    folder holding that tree) and of this tree, alternately, ``runs`` times each: median wall
-    and CPU time and the ratio."""
-    old = baseline_tree(rev, tmp / "baseline")
+def against_baseline(rev: str, old: Path, image: Path, robot: str, runs: int, tmp: Path, extra: list[str]) -> None:
+    """The whole command (with the options ``extra``) of the tree ``old`` (git revision ``rev``,
+    :func:`bench.timing.baseline_tree`) and of this tree, alternately, ``runs`` times each:
+    median wall and CPU time and the ratio."""
     trees = {f"baseline {rev}": old, "this tree": REPO}
     res: dict[str, list[tuple[float, float]]] = {k: [] for k in trees}
     for i in range(runs):
         for name, root in trees.items():
-            out = tmp / f"base{i}{len(res[name])}{name[:4]}"
+            out = tmp / f"base{i}{len(res[name])}{name[:4]}{len(extra)}"
+            argv = ["handwrite", "--robot", robot, str(image), "--out", str(out), *extra]
             code = (
-                f"import sys; sys.argv = ['handwrite', '--robot', {robot!r}, {str(image)!r}, '--out', {str(out)!r}]; "
+                f"import sys; sys.argv = {argv!r}; "
                 "import handwriting.cli as c; f = getattr(c, 'console_main', None); sys.exit(f() if f else c.main())"
             )
             r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
@@ -183,6 +184,7 @@ def against_baseline(rev: str, image: Path, robot: str, runs: int, tmp: Path) ->
                 raise SystemExit(f"{name}: handwrite failed ({p.returncode}): {p.stderr.strip()[-300:]}")
             res[name].append((w, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime))
     med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v)) for k, v in res.items()}
+    print(f"  handwrite --robot {robot} {image.name} {' '.join(extra)}")
     for k, (w, c) in med.items():
         print(f"  {k:24s} wall median {w:5.2f} s, CPU median {c:5.2f} s")
     (wo, co), (wn, cn) = med[f"baseline {rev}"], med["this tree"]
@@ -267,6 +269,20 @@ def image_to_path(repeat: int, tmp: Path) -> dict[str, float]:
     return out
 
 
+def stage_checks(med: dict[str, float], i2p: dict[str, float]) -> list[tuple[str, bool]]:
+    """The goals of the stages (in-process medians ``med``, image-to-path medians ``i2p``)."""
+    planning = med["ik"] + med["retime"]
+    return [
+        (f"image to path, 28 x 28 array {i2p['28 x 28 array']:.2f} ms <= 1.0 ms", i2p["28 x 28 array"] <= 1.0),
+        (f"image to path, 480 px PNG {i2p['480 px PNG']:.2f} ms <= 3.0 ms", i2p["480 px PNG"] <= 3.0),
+        (f"planning (ik + retime) {planning * 1e3:.0f} ms <= 40 ms", planning <= 0.040),
+        (f"simulation {med['real_time_rate']:.1f} x real time >= 8", med["real_time_rate"] >= 8.0),
+        (f"record {med['record'] * 1e3:.0f} ms <= 100 ms", med["record"] <= 0.100),
+        (f"measure {med['measure'] * 1e3:.0f} ms <= 50 ms", med["measure"] <= 0.050),
+        (f"a later run {med['overhead']:.2f} x the sum of its stages <= 1.5", med["overhead"] <= 1.5),
+    ]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--image", type=Path, default=REPO / "examples" / "digit3.png")
@@ -279,37 +295,38 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         metavar="REV",
         help="also time the whole command of git revision REV (or a folder with that tree) against "
-        "this tree (e.g. 1de2c6c, before issue 13's changes)",
+        "this tree, with and without --no-sim (e.g. 1de2c6c, before issue 13's changes)",
+    )
+    ap.add_argument(
+        "--commands-only",
+        action="store_true",
+        help="only the whole commands (and --baseline): no import table, in-process runs or image-to-path timings",
     )
     args = ap.parse_args(argv)
     image = args.image.resolve()
     print(load_average())
     with tempfile.TemporaryDirectory(prefix="bench-e2e-") as d:
         tmp = Path(d)
-        print("imports (fresh interpreter each time):")
-        import_times(args.runs)
+        if not args.commands_only:
+            print("imports (fresh interpreter each time):")
+            import_times(args.runs)
         print("whole command in a subprocess (interpreter start, imports, setup, run, files):")
         wall, cmd = whole_command(image, args.robot, args.runs, [], tmp)
         wall_nosim, _ = whole_command(image, args.robot, args.runs, ["--no-sim"], tmp)
         if args.baseline:
             print(f"the whole command, {args.baseline} against this tree (alternating):")
-            against_baseline(args.baseline, image, args.robot, args.runs, tmp)
-        print("in one process:")
-        med = in_process(image, args.robot, args.repeats, tmp)
-        print("image to network path (one thread):")
-        i2p = image_to_path(args.repeat, tmp)
-    planning = med["ik"] + med["retime"]
-    checks = [
-        (f"whole command {wall:.2f} s <= 2.5 s", wall <= 2.5),
-        (f"whole command --no-sim {wall_nosim:.2f} s <= 1.5 s", wall_nosim <= 1.5),
-        (f"image to path, 28 x 28 array {i2p['28 x 28 array']:.2f} ms <= 1.0 ms", i2p["28 x 28 array"] <= 1.0),
-        (f"image to path, 480 px PNG {i2p['480 px PNG']:.2f} ms <= 3.0 ms", i2p["480 px PNG"] <= 3.0),
-        (f"planning (ik + retime) {planning * 1e3:.0f} ms <= 40 ms", planning <= 0.040),
-        (f"simulation {med['real_time_rate']:.1f} x real time >= 8", med["real_time_rate"] >= 8.0),
-        (f"record {med['record'] * 1e3:.0f} ms <= 100 ms", med["record"] <= 0.100),
-        (f"measure {med['measure'] * 1e3:.0f} ms <= 50 ms", med["measure"] <= 0.050),
-        (f"a later run {med['overhead']:.2f} x the sum of its stages <= 1.5", med["overhead"] <= 1.5),
-    ]
+            old = baseline_tree(args.baseline, tmp / "baseline")
+            for extra in ([], ["--no-sim"]):
+                against_baseline(args.baseline, old, image, args.robot, args.runs, tmp, extra)
+        checks = [
+            (f"whole command {wall:.2f} s <= 2.5 s", wall <= 2.5),
+            (f"whole command --no-sim {wall_nosim:.2f} s <= 1.5 s", wall_nosim <= 1.5),
+        ]
+        if not args.commands_only:
+            print("in one process:")
+            med = in_process(image, args.robot, args.repeats, tmp)
+            print("image to network path (one thread):")
+            checks += stage_checks(med, image_to_path(args.repeat, tmp))
     print("goals (medians):")
     for text, ok in checks:
         print(f"  {'PASS' if ok else 'FAIL'}: {text}")
