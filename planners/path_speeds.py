@@ -72,9 +72,9 @@ def _toppra() -> Any:
 def _path_speed_bound() -> type:
     """The class of a toppra constraint sd <= bound(s) (made once, when first asked for: it
     subclasses toppra's ``LinearConstraint``)."""
-    toppra = _toppra()
+    base: Any = _toppra().constraint.LinearConstraint
 
-    class PathSpeedBound(toppra.constraint.LinearConstraint):
+    class PathSpeedBound(base):
         """TOPP-RA constraint sd <= bound(s) with ``bound`` evaluated at the grid points."""
 
         def __init__(self, bound: Callable[[np.ndarray], np.ndarray]):
