@@ -5,7 +5,9 @@
 1. Imports, each in a fresh interpreter (median of ``--runs``): the interpreter alone, the
    modules a run loads (in load order, each counting what is not loaded yet), and the old way
    beside the new one where there is one: ``import torch`` (the old run path's network) and
-   toppra imported plainly (which pulls matplotlib.pyplot in) against ``planners._toppra``.
+   toppra imported plainly (which pulls matplotlib.pyplot in) against ``planners._toppra``; what
+   a ``--no-sim`` run no longer imports (``LEFT_OUT_IMPORTS``), each after the run's own imports,
+   and the ROS 2 bag's type store the old way (ROS 2 Humble's) and the new way.
 2. The whole command in a subprocess, the console script as installed (``handwrite --robot R
    IMAGE --out DIR``), ``--runs`` times, and the same with ``--no-sim``: median wall time
    (interpreter, imports, setup, run, files, exit) and the stage times of report.json; with
@@ -66,6 +68,19 @@ OLD_NEW_IMPORTS = (
     ("toppra plainly, with matplotlib (old)", "import toppra, toppra.algorithm, toppra.constraint"),
     ("toppra via planners._toppra (new)", "from planners._toppra import toppra"),
 )
+# What a --no-sim run imported before issue 13's whole-command stop and no longer does: each
+# timed in a fresh interpreter after the modules the run does import (its marginal cost).
+LEFT_OUT_IMPORTS = (
+    ("scipy.ndimage (segment's find_objects)", "import scipy.ndimage"),
+    ("robots.simulate (replay's helpers)", "import robots.simulate"),
+    ("Drake's IK (the SNOPT fallback)", "import pydrake.multibody.inverse_kinematics"),
+    ("toppra (the 'toppra' solver only)", "from planners._toppra import toppra"),
+    ("xml.sax.saxutils (path.svg's quoteattr)", "import xml.sax.saxutils"),
+)
+ON_THE_RUN_PATH = "import " + ", ".join(
+    ("handwriting.cli", "handwriting.pipeline", "handwriting.segment", "handwriting.inference", "planners.planner")
+    + ("planners.export", "robots.replay", "rosbags.rosbag2", "rosbags.typesys")
+)
 
 
 def env() -> dict[str, str]:
@@ -77,9 +92,10 @@ def handwrite_cmd() -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "handwriting.cli"]
 
 
-def _fresh(code: str) -> float:
-    """Wall time of ``code`` in a fresh interpreter, less the interpreter's own start (s)."""
-    t = "import time; t0 = time.perf_counter()\n" + code + "\nprint(time.perf_counter() - t0)"
+def _fresh(code: str, setup: str = "") -> float:
+    """Wall time of ``code`` in a fresh interpreter after ``setup`` (untimed), less the
+    interpreter's own start (s)."""
+    t = setup + "\nimport time; t0 = time.perf_counter()\n" + code + "\nprint(time.perf_counter() - t0)"
     p = subprocess.run([sys.executable, "-c", t], check=True, capture_output=True, text=True, env=env(), cwd=REPO)
     return float(p.stdout.strip().splitlines()[-1])
 
@@ -122,6 +138,24 @@ def import_times(runs: int) -> None:
     print(
         f"    ratio torch / NumPy network import: {med[names[0]] / med[names[1]]:.0f}x; "
         f"plain toppra / planners._toppra: {med[names[2]] / med[names[3]]:.2f}x"
+    )
+
+
+def left_out_imports(runs: int) -> None:
+    """LEFT_OUT_IMPORTS, and the bag's type store the old way (the whole ROS 2 Humble store)
+    and the new way (the empty store plus the bag's types), each in a fresh interpreter."""
+    print("  no longer on a --no-sim run's path, each after the run's own imports (median, fresh interpreters):")
+    for name, stmt in LEFT_OUT_IMPORTS:
+        v = statistics.median(_fresh(stmt, setup=ON_THE_RUN_PATH) for _ in range(runs))
+        print(f"    {name:40s} {v * 1e3:7.1f} ms")
+    every = "\n".join(stmt for _, stmt in LEFT_OUT_IMPORTS)
+    v = statistics.median(_fresh(every, setup=ON_THE_RUN_PATH) for _ in range(runs))
+    print(f"    {'all of them, one after the other':40s} {v * 1e3:7.1f} ms (what they share counted once)")
+    store = "from planners.export import _typestore"
+    old = statistics.median(_fresh("_typestore(humble=True)", setup=f"{ON_THE_RUN_PATH}; {store}") for _ in range(runs))
+    new = statistics.median(_fresh("_typestore()", setup=f"{ON_THE_RUN_PATH}; {store}") for _ in range(runs))
+    print(
+        f"    the bag's type store: ROS 2 Humble's (old) {old * 1e3:.1f} ms, the bag's types (new) {new * 1e3:.1f} ms"
     )
 
 
@@ -310,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.commands_only:
             print("imports (fresh interpreter each time):")
             import_times(args.runs)
+            left_out_imports(args.runs)
         print("whole command in a subprocess (interpreter start, imports, setup, run, files):")
         wall, cmd = whole_command(image, args.robot, args.runs, [], tmp)
         wall_nosim, _ = whole_command(image, args.robot, args.runs, ["--no-sim"], tmp)
