@@ -232,7 +232,12 @@ class _MaxPool2(torch.autograd.Function):
     are common, a blank patch gives every position the same value), for max_pool2d's own
     backward. On the shared CPU, against this torch build's max_pool2d: forward and backward
     1.2-1.4x faster, the forward alone (validation, inference) 5x.
-    (A NaN in a window may send its gradient elsewhere than max_pool2d's.)"""
+    (A NaN in a window may send its gradient elsewhere than max_pool2d's.)
+
+    The index is put together from the comparisons with bitwise operations and one uint8 offset
+    (``torch.where`` on these data-dependent masks costs 3 ms of this build's CPU for the first
+    pooling's 192 x 10 x 18 x 18 windows, the bitwise form 0.1 ms): the forward with indices
+    9.5 -> 3.9 ms."""
 
     @staticmethod
     def forward(ctx: Any, x: torch.Tensor) -> torch.Tensor:
@@ -243,9 +248,14 @@ class _MaxPool2(torch.autograd.Function):
         top, bottom = torch.maximum(q00, q01), torch.maximum(q10, q11)
         if ctx.needs_input_grad[0]:  # the indices only when there will be a backward
             lower = bottom > top  # the bottom row wins only if larger, the left column likewise
-            right = torch.where(lower, q11 > q10, q01 > q00)
+            right_top, right_bottom = q01 > q00, q11 > q10
+            right = right_top ^ (lower & (right_top ^ right_bottom))  # where(lower, right_bottom, right_top)
             corner = torch.arange(0, h, 2, device=x.device)[:, None] * w + torch.arange(0, w, 2, device=x.device)
-            ctx.save_for_backward(x, corner + lower * w + right)
+            if w < 255:  # the offset in the window, lower * w + right, fits a byte
+                offset = torch.add(right.view(torch.uint8), lower.view(torch.uint8), alpha=w)
+            else:
+                offset = lower * w + right
+            ctx.save_for_backward(x, corner + offset)
         return torch.maximum(top, bottom)
 
     @staticmethod
