@@ -126,22 +126,27 @@ def _nearest(
     squared distances and indices into K, (B, K) squared distances and indices into T.
 
     The table is :func:`_dense_minima`'s, element for element (the same operations, in blocks of
-    :data:`_CHUNK` paths, only up to the last column holding a real point, padding pushed away
-    through ``|q|^2``), not yet clamped at 0 (:func:`_with_gradient` does, after the minimum:
-    the same minima). Padded ink points get 1e12 and index 0."""
+    :data:`_CHUNK` paths, padding pushed away through ``|q|^2``), not yet clamped at 0
+    (:func:`_with_gradient` does, after the minimum: the same minima). A block holds paths whose
+    rows have about as many ink points (the rows sorted by their last real column) and reaches
+    only up to its own last real column: on the recipe's ink images (20 to 241 medial-axis
+    points, median 130) a third less table than the batch's widest row for every block. Padded
+    ink points after a block's last real column get 1e12 and index 0."""
     b, t, k = p.shape[0], p.shape[1], q.shape[1]
-    kb = int(mask.any(dim=0).nonzero().max()) + 1  # the columns after it are padding in every row
+    last = (mask * torch.arange(1, k + 1, device=mask.device)).amax(dim=1)  # (B,) last real column + 1
+    order = torch.argsort(last, stable=True)
+    ends = last[order].tolist()
     pp = (p * p).sum(-1)
-    qq = (q[:, :kb] * q[:, :kb]).sum(-1) + (~mask[:, :kb]).to(p.dtype) * 1e12
-    qt = q[:, :kb].transpose(1, 2)
+    qq = (q * q).sum(-1) + (~mask).to(p.dtype) * 1e12
+    qt = q.transpose(1, 2)
     to_ink2, k_near = p.new_empty(b, t), torch.empty(b, t, dtype=torch.int64, device=p.device)
     to_path2, t_near = p.new_full((b, k), 1e12), torch.zeros(b, k, dtype=torch.int64, device=p.device)
     for i in range(0, b, _CHUNK):
-        s = slice(i, i + _CHUNK)
-        d2 = pp[s, :, None] + qq[s, None, :]
-        d2.sub_(torch.bmm(p[s], qt[s]), alpha=2.0)
-        to_ink2[s], k_near[s] = d2.min(dim=2)
-        to_path2[s, :kb], t_near[s, :kb] = d2.min(dim=1)
+        rows, kb = order[i : i + _CHUNK], int(max(ends[i : i + _CHUNK]))
+        d2 = pp[rows, :, None] + qq[rows, None, :kb]
+        d2.sub_(torch.bmm(p[rows], qt[rows, :, :kb]), alpha=2.0)
+        to_ink2[rows], k_near[rows] = d2.min(dim=2)
+        to_path2[rows, :kb], t_near[rows, :kb] = d2.min(dim=1)
     return to_ink2, k_near, to_path2, t_near
 
 
