@@ -64,15 +64,18 @@ class CoulombFriction(LeafSystem):
         # tau = a tanh((v + o) / w) + b, with a = -sign c and b = sign c tanh(o / w).
         self._a = -self._sign * c
         self._b = self._sign * c * np.tanh(self._o / w)
-        # out_map (m, n): the output is out_map @ tau, a placement (one 1 per column, e.g. the
-        # arm's torques in a whole plant's generalized forces, with other joints such as a pen
-        # holder's), applied as the rows it puts them in; default tau.
-        self._size, self._rows = n, np.arange(n)
+        # out_map (m, n): the output is out_map @ tau, a placement of the n torques in n
+        # consecutive rows (e.g. the arm's torques in a whole plant's generalized forces, with
+        # other joints such as a pen holder's after them), applied as that slice; default tau.
+        self._size, self._rows = n, slice(0, n)
         if out_map is not None:
             out_map = np.asarray(out_map, float)
-            self._size, self._rows = out_map.shape[0], np.argmax(out_map, axis=0)
+            self._size, first = out_map.shape[0], int(np.argmax(out_map[:, 0]))
+            self._rows = slice(first, first + n)
             if not np.array_equal(out_map, np.eye(self._size)[:, self._rows]):
-                raise ValueError("CoulombFriction's out_map must place each joint's torque in one row")
+                raise ValueError(
+                    "CoulombFriction's out_map must place the joints' torques in consecutive rows, one each"
+                )
         self._tau, self._out = np.zeros(n), np.zeros(self._size)
         self._state = self.DeclareVectorInputPort("state", 2 * n)
         self.DeclareVectorOutputPort("friction", self._size, self._calc)
@@ -82,17 +85,16 @@ class CoulombFriction(LeafSystem):
         written into the rows of ``out`` that out_map places torques in (the others keep their
         values: zero in the array returned without ``out``).
 
-        Computed in place (once per physics step, so no temporaries): without ``out`` the array
-        returned is overwritten by the next call.
+        Computed in place (once per physics step, so no temporaries; the last operation writes
+        into ``out``'s rows): without ``out`` the array returned is overwritten by the next call.
         """
         tau = self._tau
-        np.add(v, self._o, out=tau)
-        np.multiply(tau, self._inv_w, out=tau)
-        np.tanh(tau, out=tau)
-        np.multiply(tau, self._a, out=tau)
-        np.add(tau, self._b, out=tau)
         out = self._out if out is None else out
-        out[self._rows] = tau
+        np.add(v, self._o, tau)
+        np.multiply(tau, self._inv_w, tau)
+        np.tanh(tau, tau)
+        np.multiply(tau, self._a, tau)
+        np.add(tau, self._b, out[self._rows])
         return out
 
     def _calc(self, context, output: BasicVector) -> None:

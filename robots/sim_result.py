@@ -57,7 +57,8 @@ class SimResult:
         CPU time of the physics (the process's), which other jobs on the machine do not
         inflate.
     post_time_s : float
-        Wall time of preparing the commands and of the forward kinematics after the run.
+        Wall time of preparing the commands and, after the run, of reading the contact forces
+        from the monitor's copies of the contact results and of the forward kinematics.
     settings : SimSettings
     v : np.ndarray or None
         (S, n) joint velocities (rad/s), with ``record=True``.

@@ -54,7 +54,8 @@ The Drake diagram (built once per robot and settings by :class:`Simulator`, reus
   follows exactly in free motion under the ideal controller; the streaming interfaces get the
   positions held over their command period (:func:`robots.control.staircase`).
 * Ink: the tip's track (Drake forward kinematics of the simulated joints) while the normal
-  contact force (from the plant's contact results, every step) exceeds ``ink_force_n``.
+  contact force (from the plant's contact results, copied by the monitor at every step with a
+  contact and read after the run) exceeds ``ink_force_n``.
 
 Everything is deterministic: the physics never reads the wall clock, and the same trajectory
 and settings give bit-identical results.
@@ -65,7 +66,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -125,6 +126,20 @@ class TrajectoryLike(Protocol):
 
 _CHECK_EVERY = 20  # steps between divergence checks during a run (all samples are checked after it)
 _SUCCEEDED, _DID_NOTHING = EventStatus.Succeeded(), EventStatus.DidNothing()  # the monitor's answers, made once
+
+
+@dataclass(slots=True)
+class _RunLog:
+    """What the monitor keeps of one run: the next sample index, the last one, the commands
+    (S, n) rad, a copy of the plant's contact results at every sample with a contact (sample
+    index, ``ContactResults``; read after the run, :meth:`Simulator._normal_forces`) and why
+    the run stopped early ('' when it did not)."""
+
+    last: int
+    q_cmd: np.ndarray
+    next: int = 0
+    contacts: list = field(default_factory=list)
+    failure: str = ""
 
 
 @dataclass(frozen=True)
@@ -189,18 +204,21 @@ class Simulator:
             plant = self.scene.plant
             self._friction_port = plant.get_applied_generalized_force_input_port()
             self._friction_in = self._friction_port.FixValue(self._pctx, np.zeros(plant.num_velocities()))
-            # Views of the fixed value and of the plant's state (Drake keeps both in place): the
-            # monitor reads the arm's velocities and writes the torques without copies.
-            self._friction_out = self._friction_in.GetMutableData().get_mutable_value().get_mutable_value()
+            # Views of the fixed value and of the arm's velocities in the plant's state (Drake
+            # keeps both in place): the monitor reads and writes them without copies.
+            self._touch_friction = self._friction_in.GetMutableData  # marks the value as changed
+            self._friction_out = self._touch_friction().get_mutable_value().get_mutable_value()
             nq, nv = plant.num_positions(), plant.num_velocities()
-            self._arm_v = nq + plant.GetVelocitiesFromArray(self.scene.arm, np.arange(nv, dtype=float)).astype(int)
-            self._state = self._pctx.get_discrete_state(0).get_value()
+            arm_v = nq + plant.GetVelocitiesFromArray(self.scene.arm, np.arange(nv, dtype=float)).astype(int)
+            if not np.array_equal(arm_v, arm_v[0] + np.arange(n)):
+                raise ValueError(f"{spec.name}: the arm's velocities are not consecutive in the plant's state")
+            self._arm_velocities = self._pctx.get_discrete_state(0).get_value()[arm_v[0] : arm_v[0] + n]
         self._rate = 1.0 / settings.time_step_s
         # Without continuous state every simulator step is one of the plant's (all the diagram's
         # events recur every time step); the reference diagram's integrator may step in between.
         self._on_grid = self._root.num_continuous_states() == 0
         self._simulator.set_monitor(self._monitor)
-        self._log: dict | None = None
+        self._log: _RunLog | None = None
         self.setup_time_s = time.perf_counter() - t_start
 
     def tip_positions(self, q: np.ndarray) -> np.ndarray:
@@ -263,46 +281,59 @@ class Simulator:
 
     def _monitor(self, root):
         """Per step: the drives' Coulomb friction at the arm's velocities, fixed on the plant's
-        input for the next step (unless a system of the diagram computes it); the normal contact
-        force; every ``_CHECK_EVERY`` steps: divergence checks. (Called about a thousand times
-        per simulated second: kept to the fewest Python-to-Drake calls.)"""
-        plant, ctx = self.scene.plant, self._pctx
+        input for the next step (unless a system of the diagram computes it); a copy of the
+        contact results where there is a contact (their forces are read after the run); every
+        ``_CHECK_EVERY`` steps: divergence checks. (Called about a thousand times per simulated
+        second: kept to the fewest Python-to-Drake calls, 3 on a step without contact.)"""
         if self._friction is not None:
-            self._friction_in.GetMutableData()  # tells the plant that its applied force changes
-            self._friction.torque(self._state[self._arm_v], out=self._friction_out)
+            self._touch_friction()
+            self._friction.torque(self._arm_velocities, self._friction_out)
         log = self._log
         if log is None:
             return _DID_NOTHING
-        if self._on_grid:  # every simulator step is a plant step: the sample index counts them
-            k = log["next"]
-            t = k * self.settings.time_step_s
-        else:
+        k = log.next  # on the grid every simulator step is a plant step: the sample index counts them
+        if not self._on_grid:
             t = root.get_time()
             k = int(round(t * self._rate))
-            if k != log["next"] or abs(t - k * self.settings.time_step_s) > 1e-9:
+            if k != log.next or abs(t - k * self.settings.time_step_s) > 1e-9:
                 return _DID_NOTHING  # the integrator's extra steps between updates
-        if k > log["last"]:
+        if k > log.last:
             raise SimulationError(f"the simulation of {self.spec.name} took more steps than samples (internal error)")
-        log["next"] = k + 1
+        log.next = k + 1
         j = k + self._ahead  # the sample whose contact force the plant's port gives now
-        if j <= log["last"]:
-            cr = self._contact_port.Eval(ctx)
-            n_pairs = cr.num_point_pair_contacts()
-            if n_pairs:
-                f = 0.0
-                for i in range(n_pairs):
-                    info = cr.point_pair_contact_info(i)
-                    f += abs(float(info.contact_force() @ info.point_pair().nhat_BA_W))
-                log["f"][j] = f
-        if k % _CHECK_EVERY == 0 or k == log["last"]:
-            x = plant.GetPositionsAndVelocities(ctx, self.scene.arm)
-            if self._lost(root, x, t):
-                raise SimulationError(f"the monitor of {self.spec.name} lost its step or state (internal error)")
-            failure = self._check(x, log["q_cmd"][k], log["f"][k], t)
-            if failure:
-                log["failure"] = failure
-                return EventStatus.ReachedTermination(self._diagram, failure)
+        if j <= log.last:
+            contact = self._contact_port.Eval(self._pctx)
+            if contact.num_point_pair_contacts():
+                log.contacts.append((j, contact.__copy__()))  # (Drake overwrites its own next step)
+        if k % _CHECK_EVERY == 0 or k == log.last:
+            return self._checked(root, log, k)
         return _SUCCEEDED
+
+    def _checked(self, root, log: _RunLog, k: int):
+        """The monitor's check at sample ``k``: SimulationError when it lost its step or a view,
+        termination when the state diverged, else success."""
+        t = k * self.settings.time_step_s if self._on_grid else root.get_time()
+        x = self.scene.plant.GetPositionsAndVelocities(self._pctx, self.scene.arm)
+        if self._lost(root, x, t):
+            raise SimulationError(f"the monitor of {self.spec.name} lost its step or state (internal error)")
+        failure = self._check(x, log.q_cmd[k], t)
+        if failure:
+            log.failure = failure
+            return EventStatus.ReachedTermination(self._diagram, failure)
+        return _SUCCEEDED
+
+    @staticmethod
+    def _normal_forces(contacts: list, S: int) -> np.ndarray:
+        """The normal contact force (S,) N of every sample: the sum over the point contacts of
+        ``|f . n|`` in the monitor's copies of the contact results, 0 where it kept none."""
+        force = np.zeros(S)
+        for j, contact in contacts:
+            f = 0.0
+            for i in range(contact.num_point_pair_contacts()):
+                info = contact.point_pair_contact_info(i)
+                f += abs(float(info.contact_force() @ info.point_pair().nhat_BA_W))
+            force[j] = f
+        return force
 
     def _lost(self, root, x: np.ndarray, t: float) -> bool:
         """Whether the monitor lost its step (the context's time is not sample ``t``'s) or a view
@@ -311,12 +342,13 @@ class Simulator:
         if self._on_grid and abs(root.get_time() - t) > 1e-9:
             return True
         return self._friction is not None and not (
-            np.array_equal(x[self._n :], self._state[self._arm_v])
+            np.array_equal(x[self._n :], self._arm_velocities)
             and np.array_equal(self._friction_port.Eval(self._pctx), self._friction_out)
         )
 
-    def _check(self, x: np.ndarray, q_cmd: np.ndarray, force: float, t: float) -> str:
-        """Why the state ``x`` at time ``t`` means divergence ('' when it does not)."""
+    def _check(self, x: np.ndarray, q_cmd: np.ndarray, t: float, force: float = 0.0) -> str:
+        """Why the state ``x`` at time ``t`` (with the contact force ``force`` N, where it is
+        known: after the run) means divergence ('' when it does not)."""
         n = self._n
         err = float(np.max(np.abs(x[:n] - q_cmd)))
         speed = float(np.max(np.abs(x[n:])))
@@ -363,8 +395,9 @@ class Simulator:
         times = plan.times
         q_cmd = self._load(plan)
         prep = time.perf_counter() - t_prep
-        wall, cpu, force = self._advance(times[-1])
+        wall, cpu, contacts = self._advance(times[-1])
         t_post = time.perf_counter()
+        force = self._normal_forces(contacts, len(times))
         x, tau_cmd = self._logged(times, q_cmd, force)
         self._check_saturation(tau_cmd[times <= plan.duration + 1e-9])
         q = x[:, : self._n]
@@ -463,18 +496,12 @@ class Simulator:
             sink = logger.GetMutableLog(logger.GetMyMutableContextFromRoot(root))
             sink.Clear()
             sink.Reserve(S + 1)
-        self._log = {
-            "f": np.zeros(S),
-            "last": S - 1,
-            "q_cmd": q_cmd,
-            "next": 0,
-            "failure": "",
-        }
+        self._log = _RunLog(last=S - 1, q_cmd=q_cmd)
 
-    def _advance(self, t_end: float) -> tuple[float, float, np.ndarray]:
-        """Run the physics to ``t_end`` (s); returns its wall and CPU time (s) and the normal
-        contact force of every step (S,) N."""
-        S = len(self._log["f"]) if self._log is not None else 0
+    def _advance(self, t_end: float) -> tuple[float, float, list]:
+        """Run the physics to ``t_end`` (s); returns its wall and CPU time (s) and the monitor's
+        copies of the contact results (:class:`_RunLog`)."""
+        S = self._log.last + 1 if self._log is not None else 0
         wall0 = time.perf_counter()
         cpu0 = time.process_time()
         try:
@@ -488,11 +515,11 @@ class Simulator:
             cpu = time.process_time() - cpu0
             log, self._log = self._log, None
         assert log is not None
-        if log["failure"]:
-            raise SimulationError(f"the simulation of {self.spec.name} diverged: {log['failure']}")
-        if log["next"] != S:
-            raise SimulationError(f"the simulation of {self.spec.name} stopped after {log['next']} of {S} steps")
-        return wall, cpu, log["f"]
+        if log.failure:
+            raise SimulationError(f"the simulation of {self.spec.name} diverged: {log.failure}")
+        if log.next != S:
+            raise SimulationError(f"the simulation of {self.spec.name} stopped after {log.next} of {S} steps")
+        return wall, cpu, log.contacts
 
     def _logged(self, times: np.ndarray, q_cmd: np.ndarray, force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The logged states (S, 2n) and commanded torques (S, n), every sample checked."""
@@ -504,9 +531,10 @@ class Simulator:
         if x.shape != (S, 2 * n) or np.any(np.abs(log_sink.sample_times() - times) > 1e-9):
             raise SimulationError(f"the simulation of {self.spec.name} logged {len(x)} of {S} samples")
         bad = [
-            self._check(x[k], q_cmd[k], force[k], times[k])
+            self._check(x[k], q_cmd[k], times[k], force[k])
             for k in np.flatnonzero(
                 ~np.all(np.isfinite(x), axis=1)
+                | ~np.isfinite(force)
                 | (np.abs(x[:, :n] - q_cmd).max(axis=1) > s.max_joint_error_rad)
                 | (np.abs(x[:, n:]).max(axis=1) > s.max_joint_speed_rad_s)
             )[:1]

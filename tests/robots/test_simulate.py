@@ -360,7 +360,7 @@ def test_integral_action_keeps_drakes_controller_and_the_time_based_monitor(monk
         assert np.array_equal(getattr(fast, field), getattr(slow, field)), field
 
 
-@pytest.mark.parametrize("view", ["_state", "_friction_out"])
+@pytest.mark.parametrize("view", ["_arm_velocities", "_friction_out"])
 def test_a_lost_state_or_friction_view_stops_the_run(view):
     """The monitor reads the arm's velocities from a view of the plant's state and writes the
     friction into a view of the plant's fixed input; a view that no longer is Drake's (here a
@@ -559,13 +559,17 @@ def test_coulomb_friction_system_and_the_identified_panda_model():
     system.get_input_port(0).FixValue(ctx, np.r_[np.zeros(7), v])
     assert np.allclose(system.get_output_port(0).Eval(ctx), drive.friction_torque(v))
     # The monitor's in-place torque: the system's output bit for bit, placed in the rows of an
-    # out_map (a holder's extra joint keeps its value); a map that is no placement is refused.
+    # out_map (a holder's extra joint keeps its value); a map that is no placement in consecutive
+    # rows is refused.
     assert np.array_equal(system.torque(v), system.get_output_port(0).Eval(ctx))
     placed, out = CoulombFriction(drive, out_map=np.eye(8)[:, :7]), np.full(8, 5.0)
     assert placed.torque(v, out=out) is out
     assert np.array_equal(out[:7], system.torque(v)) and out[7] == 5.0
-    with pytest.raises(ValueError, match="one row"):
-        CoulombFriction(drive, out_map=2 * np.eye(8)[:, :7])
+    after, out = CoulombFriction(drive, out_map=np.eye(8)[:, 1:]), np.full(8, 5.0)  # a joint before the arm's
+    assert np.array_equal(after.torque(v, out=out)[1:], system.torque(v)) and out[0] == 5.0
+    for bad in (2 * np.eye(8)[:, :7], np.eye(8)[:, [0, 1, 2, 3, 4, 5, 7]]):
+        with pytest.raises(ValueError, match="consecutive rows"):
+            CoulombFriction(drive, out_map=bad)
     comp = CoulombFriction(drive, sign=-1.0)
     cctx = comp.CreateDefaultContext()
     comp.get_input_port(0).FixValue(cctx, np.r_[np.zeros(7), v])
