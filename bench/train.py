@@ -22,11 +22,13 @@ recipe's 438 steps (56,000 samples) and 12,000 + 1,000 validation images. ``--ba
 runs the same, alternately, with the tree at git revision REV (``git archive``) and prints the
 ratio; ``--same-result REV`` trains ``--check-steps`` steps of the recipe in both trees from the
 same seed and prints the largest relative differences of the losses and weights, beside those of
-the baseline run with 2 threads against 1 (what float rounding alone does to them). Before the
-recipe, the parts of a step that changed, old way and new way alternately (:func:`parts`).
+the baseline run with 2 threads against 1 (what float rounding alone does to them);
+``--default-malloc`` adds this tree without the training loop's malloc thresholds
+(``loop.keep_freed_memory``) to the alternation. Before the recipe, the parts of a step that
+changed, old way and new way alternately (:func:`parts`).
 
 Usage: ``python bench/train.py [--threads 2] [--batch-size 128] [--steps 15] [--real-epochs 2]``,
-``python bench/train.py --recipe [--baseline REV] [--pairs 3] [--same-result REV]``
+``python bench/train.py --recipe [--baseline REV] [--pairs 3] [--same-result REV] [--default-malloc]``
 """
 
 from __future__ import annotations
@@ -138,9 +140,10 @@ def prepare_recipe(cfg: TrainConfig, path: Path) -> str:
     )
 
 
-def _recipe_run(cache: Path, tmp: Path, threads: int):
+def _recipe_run(cache: Path, tmp: Path, threads: int, default_malloc: bool = False):
     """The worker's run of the pickled recipe, set up by the loop's own ``_setup`` (this tree's or the
-    baseline's, whichever ``handwriting`` is on the path)."""
+    baseline's, whichever ``handwriting`` is on the path); ``default_malloc``: without the loop's
+    ``keep_freed_memory`` (glibc's own malloc thresholds, the old way)."""
     from handwriting.training import loop
     from handwriting.training.distributed import Ranks
 
@@ -148,6 +151,8 @@ def _recipe_run(cache: Path, tmp: Path, threads: int):
         cfg, data, ink = pickle.load(fh)
     loop.load_training_data = lambda *a, **k: data
     loop.load_ink_data = lambda *a, **k: ink
+    if default_malloc:
+        loop.keep_freed_memory = lambda: False
     torch.set_num_threads(threads)
     torch.manual_seed(cfg.seed)
     return loop, loop._setup(cfg, tmp, None, Ranks(), False, lambda s: None)
@@ -169,9 +174,10 @@ def _batches(loop, run, steps: int):
 
 
 def worker(kind: str, cache: Path, steps: int, out: Path, threads: int) -> None:
-    """:func:`_work` on the pickled recipe in a scratch run folder, ``threads`` torch threads."""
+    """:func:`_work` on the pickled recipe in a scratch run folder, ``threads`` torch threads
+    (``kind`` ``time-default-malloc``: ``time`` with glibc's own malloc thresholds)."""
     with tempfile.TemporaryDirectory() as tmp:
-        loop, run = _recipe_run(cache, Path(tmp), threads)
+        loop, run = _recipe_run(cache, Path(tmp), threads, default_malloc=kind == "time-default-malloc")
         _work(loop, run, kind, steps, out)
 
 
@@ -347,40 +353,50 @@ def recipe(args: argparse.Namespace) -> None:
         old = {rev: baseline_tree(rev, tmp / f"rev{i}" / "baseline") for i, rev in enumerate(revs)}
         if args.same_result:
             same_result(old[args.same_result], cache, args.check_steps, tmp)
-        trees = {**({f"baseline {args.baseline}": old[args.baseline]} if args.baseline else {}), "this tree": REPO}
+        trees = {f"baseline {args.baseline}": (old[args.baseline], "time")} if args.baseline else {}
+        trees["this tree"] = (REPO, "time")
+        if args.default_malloc:
+            trees["this tree, glibc malloc"] = (REPO, "time-default-malloc")
         if args.pairs > 0:
             _time_trees(trees, cache, args, cfg.batch_size)
 
 
-def _time_trees(trees: dict[str, Path], cache: Path, args: argparse.Namespace, batch: int) -> None:
-    """``args.pairs`` timing workers per tree, alternating: step, validation, epoch and the ratio."""
+def _time_trees(trees: dict[str, tuple[Path, str]], cache: Path, args: argparse.Namespace, batch: int) -> None:
+    """``args.pairs`` timing workers per tree (and worker kind), alternating: step, validation, epoch,
+    and the first one's ratio to each other's (of the medians, and the median of the rounds')."""
     from bench.timing import load_average
 
     tmp = cache.parent
     print(f"{args.pairs} x {args.steps} steps per tree, alternating, 1 thread, CPU time; {load_average()}")
     res: dict[str, list[dict]] = {k: [] for k in trees}
     for i in range(args.pairs):
-        for name, tree in trees.items():
-            out = tmp / f"time-{i}-{name.replace(' ', '_')}.json"
-            _run_worker(tree, "time", cache, args.steps, out)
+        for name, (tree, kind) in trees.items():
+            out = tmp / f"time-{i}-{name.replace(' ', '_').replace(',', '')}.json"
+            _run_worker(tree, kind, cache, args.steps, out)
             rec = json.loads(out.read_text())
             if Path(rec["tree"]) != tree.resolve():
                 raise SystemExit(f"{name}: the worker imported handwriting from {rec['tree']}, not {tree}")
             res[name].append(rec)
-    epochs = {}
+    epochs, rounds = {}, {}
     for name, recs in res.items():
-        per = [_epoch_seconds(r, batch) for r in recs]
+        per = rounds[name] = [_epoch_seconds(r, batch) for r in recs]
         step, epoch = statistics.median(p[0] for p in per), statistics.median(p[1] for p in per)
         epochs[name] = (step, epoch)
         vp = statistics.median(r["val_path"] * RECIPE_VAL / r["n_val"] for r in recs)
         vi = statistics.median(r["val_ink"] for r in recs)
         print(
-            f"  {name:22s} step {step * 1e3:6.1f} ms (runs {', '.join(f'{p[0] * 1e3:.1f}' for p in per)}), "
+            f"  {name:24s} step {step * 1e3:6.1f} ms (runs {', '.join(f'{p[0] * 1e3:.1f}' for p in per)}), "
             f"validation {vp:.1f} s + ink {vi:.1f} s: {epoch:6.1f} s per epoch"
         )
-    if len(epochs) == 2:
-        (so, eo), (sn, en) = epochs.values()
-        print(f"  ratio baseline / this tree: step {so / sn:.2f}x, epoch {eo / en:.2f}x; {load_average()}")
+    first, *others = epochs
+    for name in others:
+        (so, eo), (sn, en) = epochs[first], epochs[name]
+        per_round = [a[1] / b[1] for a, b in zip(rounds[first], rounds[name])]
+        print(
+            f"  ratio {first} / {name}: step {so / sn:.2f}x, epoch {eo / en:.2f}x (rounds "
+            f"{', '.join(f'{r:.2f}' for r in per_round)}: median {statistics.median(per_round):.2f}x)"
+        )
+    print(f"  {load_average()}")
 
 
 def main() -> None:
@@ -400,11 +416,14 @@ def main() -> None:
     ap.add_argument("--baseline", default=None, metavar="REV", help="--recipe: also the tree at git revision REV")
     ap.add_argument("--same-result", default=None, metavar="REV", help="--recipe: train both trees, compare")
     ap.add_argument("--check-steps", type=int, default=300, help="--same-result: training steps")
+    ap.add_argument(
+        "--default-malloc", action="store_true", help="--recipe: also this tree with glibc's own malloc thresholds"
+    )
     ap.add_argument("--part-repeats", type=int, default=15, help="--recipe: calls of each changed part")
     ap.add_argument("--worker", nargs=5, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    if (args.baseline or args.same_result) and not args.recipe:
-        ap.error("--baseline and --same-result go with --recipe")
+    if (args.baseline or args.same_result or args.default_malloc) and not args.recipe:
+        ap.error("--baseline, --same-result and --default-malloc go with --recipe")
     if args.worker:
         kind, cache, steps, out, threads = args.worker
         return worker(kind, Path(cache), int(steps), Path(out), int(threads))

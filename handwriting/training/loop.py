@@ -104,6 +104,25 @@ class _Run:
 
 # ------------------------------------------------------------------------------------ set-up
 
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
+
+
+def keep_freed_memory() -> bool:
+    """Have glibc's malloc serve blocks up to 32 MiB from its heap and keep what is freed there
+    (up to 1 GiB), so that a training step's large tensors (the first convolution's output and
+    its gradient are 10 MiB each at 192 images) reuse memory instead of each mapping fresh pages
+    from the kernel, which zeroes them, and unmapping them again: the shipped recipe's step spent
+    10-18 ms of system CPU in that (about a tenth of it), now under 1 ms. The same arithmetic.
+    Process-wide: it stays after training. Returns False where the C library has no ``mallopt``
+    (not glibc) or refuses the values."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError, TypeError):
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, 32 << 20)) & bool(mallopt(_M_TRIM_THRESHOLD, 1 << 30))
+
 
 def _load_data(
     cfg: TrainConfig, ckpt: dict | None, progress: bool, say: Callable[[str], None]
@@ -192,6 +211,7 @@ def _setup(
     cfg: TrainConfig, run_dir: Path, ckpt: dict | None, ranks: Ranks, progress: bool, say: Callable[[str], None]
 ) -> _Run:
     """Data, styles, scaling, network, optimiser and schedule of a run (restored from ``ckpt``)."""
+    keep_freed_memory()
     data, ink = _load_data(cfg, ckpt, progress, say)
     tr = data.train_idx
     styles, default_style = cfg.resolve_styles(data.sample_styles.tolist())

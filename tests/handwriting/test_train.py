@@ -218,7 +218,9 @@ def test_fast_max_filters_equal_torchs_bit_for_bit():
     from handwriting.training.augment import _max3x3
 
     g = torch.Generator().manual_seed(3)
-    for shape in [(7, 1, 40, 40), (5, 10, 36, 36), (5, 20, 14, 14), (2, 3, 6, 8)]:
+    # 256 wide: the index offset in a window no longer fits a byte
+    shapes = [(7, 1, 40, 40), (5, 10, 36, 36), (5, 20, 14, 14), (2, 3, 6, 8), (2, 2, 4, 256)]
+    for shape in shapes:
         x = torch.randint(0, 4, shape, generator=g).float() * 0.25 - 0.5
         x[0, 0, :4, :4] = 0.0
         x[-1, -1, :2, :2] = -math.inf
@@ -733,3 +735,13 @@ def test_cli_train_ink_folder_missing(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "does not exist" in err[0]
     assert not (tmp_path / "m.pt").exists()
+
+
+def test_training_keeps_freed_memory_in_glibcs_heap():
+    """glibc's malloc takes the thresholds (32 MiB blocks from the heap, 1 GiB kept) that spare a
+    training step the kernel's fresh zeroed pages; another C library: nothing to set."""
+    import platform
+
+    from handwriting.training.loop import keep_freed_memory
+
+    assert keep_freed_memory() is (platform.libc_ver()[0] == "glibc")
