@@ -145,8 +145,8 @@ class _Fallback:
     """The fallback program of a :class:`JointPathSolver`: one ``InverseKinematics`` (joint
     limits, the tip and the pen's top in boxes, a quadratic cost toward a reference) and SNOPT,
     reused with the bounds and cost updated per waypoint. Built when a first waypoint needs it,
-    so that plans the tracker solves alone do not import Drake's inverse kinematics and solvers
-    (~35 ms of a command's start)."""
+    so that plans the tracker solves alone do not import ``pydrake.multibody.inverse_kinematics``
+    (and ``pydrake.planning`` with it: ~35 ms of a command's start)."""
 
     def __init__(self, scene: Scene, cost_weight: float):
         from pydrake.multibody.inverse_kinematics import InverseKinematics
