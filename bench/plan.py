@@ -34,9 +34,7 @@ import dataclasses
 import hashlib
 import importlib
 import os
-import re
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -49,6 +47,7 @@ GOAL_MS = 40.0
 
 import numpy as np  # noqa: E402
 
+from bench.timing import baseline_package  # noqa: E402
 from handwriting.digits import digit_trajectory  # noqa: E402
 from planners.ik import IKSettings, JointPathSolver  # noqa: E402
 from planners.planner import Planner, PlannerSettings  # noqa: E402
@@ -257,14 +256,7 @@ def _goal_line(name: str, per_digit_s: list[float]) -> str:
 def _baseline_planner(rev: str, folder: str) -> type:
     """``rev``'s planners/ (``git archive``) as the package ``planners_baseline`` under
     ``folder`` (its own imports renamed), and its Planner class (robots/ is this tree's)."""
-    tar = subprocess.run(["git", "-C", str(REPO), "archive", rev, "planners"], check=True, capture_output=True)
-    subprocess.run(["tar", "-x", "-C", folder], input=tar.stdout, check=True)
-    pkg = Path(folder) / "planners_baseline"
-    (Path(folder) / "planners").rename(pkg)
-    for f in pkg.glob("*.py"):
-        f.write_text(re.sub(r"\bplanners(?=[. ])", "planners_baseline", f.read_text()))
-    sys.path.insert(0, folder)
-    module = importlib.import_module("planners_baseline.planner")
+    module = importlib.import_module(baseline_package(rev, "planners", Path(folder)) + ".planner")
     if module.retime.__module__ != "planners_baseline.retime":
         raise SystemExit(f"bench/plan.py: {rev}'s planner uses {module.retime.__module__}, not its own retime")
     return module.Planner

@@ -2,7 +2,8 @@
 
     python bench/simulate.py [--robots iiwa,panda,ur5e] [--digits 0-9] [--repeats 1]
                              [--controllers real,ideal] [--no-model-rotor-inertia]
-                             [--tip-speed M_S] [--height-mm MM] [--kp KP] [--no-record] [--compare]
+                             [--tip-speed M_S] [--height-mm MM] [--kp KP] [--no-record]
+                             [--compare | --baseline REV]
 
 Each robot is simulated with each controller of ``--controllers`` (``real``: the arm's real
 interface on its nominal model, :mod:`robots.control_params`; ``ideal``: exact inverse
@@ -28,12 +29,16 @@ It first prints the import time of the simulation and replay modules (Drake incl
 Drake's PID systems with their integrator state, the arm's collision geometry, the friction as a
 Python ``LeafSystem``, the plant's sampled output ports; the way before issue 13), alternating
 with this one, and prints per robot the medians of both real-time rates and their ratio, and
-whether every run gave the same joints, torques and contact forces bit for bit.
+whether every run gave the same joints, torques and contact forces bit for bit. (The reference
+diagram runs this tree's ``Simulator``: changes to its monitor speed both up alike.)
+``--baseline REV`` does the same with REV's ``robots/`` (``git archive``, imported as
+``robots_baseline``): its ``Simulator`` and registry, this tree's plans.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import os
 import statistics
@@ -41,6 +46,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -53,6 +59,7 @@ _IMPORT_S = time.perf_counter() - _t_import
 
 import numpy as np  # noqa: E402
 
+from bench.timing import baseline_package, load_average  # noqa: E402
 from handwriting.digits import digit_trajectory  # noqa: E402
 from planners.planner import Planner  # noqa: E402
 from robots.registry import get_robot, robot_names  # noqa: E402
@@ -75,12 +82,12 @@ def _rates(res) -> tuple[float, float]:
     return float(res.times[-1]) / res.wall_time_s, float(res.times[-1]) / max(res.cpu_time_s, 1e-9)
 
 
-def _compare(new: list[tuple[float, float]], old: list[tuple[float, float]], same: list[bool]) -> None:
-    """Print the reference diagram's and this one's median real-time rates (wall, CPU) and the ratio."""
+def _compare(label: str, new: list[tuple[float, float]], old: list[tuple[float, float]], same: list[bool]) -> None:
+    """Print the old way's (``label``) and this one's median real-time rates (wall, CPU) and the ratio."""
     med = statistics.median
     (ow, oc), (nw, nc) = ((med(w for w, _ in r), med(c for _, c in r)) for r in (old, new))
     print(
-        f"reference diagram {ow:.2f}x wall ({oc:.2f}x CPU) -> this one {nw:.2f}x wall ({nc:.2f}x CPU): "
+        f"{label} {ow:.2f}x wall ({oc:.2f}x CPU) -> this one {nw:.2f}x wall ({nc:.2f}x CPU): "
         f"{nw / ow:.2f}x wall, {nc / oc:.2f}x CPU (medians of {len(new)} alternating runs); "
         f"the same results bit for bit in {sum(same)} of {len(same)} runs"
     )
@@ -128,14 +135,14 @@ def _bench_robot(
     paths: dict,
     out_dir: Path | None,
     repeats: int,
-    compare: bool = False,
+    other: tuple[str, Any] | None = None,
 ) -> list[str]:
     """Simulate every plan of ``plans`` with ``settings``; print a row per digit and the
-    medians (with ``compare``, the reference diagram's too); return the runs that miss the
-    thresholds."""
+    medians (with ``other``, a label and an old way's simulator run alternately, its medians
+    too); return the runs that miss the thresholds."""
     name = spec.name
     sim = Simulator(spec, settings)
-    ref = Simulator(spec, settings, reference=True) if compare else None
+    ref = None if other is None else other[1]
     new_rates: list[tuple[float, float]] = []
     old_rates: list[tuple[float, float]] = []
     same: list[bool] = []
@@ -189,8 +196,8 @@ def _bench_robot(
             failures.append(f"{name} / {settings.controller} digit {d}: {', '.join(bad)}")
     _summary(rows)
     med = statistics.median
-    if ref is not None:
-        _compare(new_rates, old_rates, same)
+    if other is not None:
+        _compare(other[0], new_rates, old_rates, same)
     if rec:
         print(
             f"recording.html: {med(r[0] for r in rec):.2f} MB, {med(r[4] for r in rec):.0f} frames, "
@@ -198,6 +205,24 @@ def _bench_robot(
             f"drawing.png {med(r[3] for r in rec):.3f} s (medians)"
         )
     return failures
+
+
+def _baseline_modules(rev: str, folder: Path) -> tuple[Any, Any]:
+    """``rev``'s ``robots.simulate`` and ``robots.registry`` (as ``robots_baseline``)."""
+    name = baseline_package(rev, "robots", folder)
+    return importlib.import_module(f"{name}.simulate"), importlib.import_module(f"{name}.registry")
+
+
+def _old_way(spec, settings: dict, compare: bool, baseline: tuple[str, Any, Any] | None) -> tuple[str, Any] | None:
+    """The old way run alternately with this tree's simulator of ``spec`` and ``settings``
+    (SimSettings' keywords): the reference diagram (``compare``), a baseline's (``(rev,
+    simulate module, registry module)``) Simulator, or none."""
+    if compare:
+        return "reference diagram", Simulator(spec, SimSettings(**settings), reference=True)
+    if baseline is not None:
+        rev, simulate, registry = baseline
+        return f"{rev}'s robots/", simulate.Simulator(registry.get_robot(spec.name), simulate.SimSettings(**settings))
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -216,11 +241,15 @@ def main(argv: list[str] | None = None) -> int:
         help="the real controllers' nominal model without the rotor inertia too",
     )
     ap.add_argument("--no-jerk-limit", action="store_true", help="plan without the jerk limit (if the planner has one)")
-    ap.add_argument(
+    old = ap.add_mutually_exclusive_group()
+    old.add_argument(
         "--compare", action="store_true", help="also run the reference (pre-issue-13) diagram, alternating; print both"
     )
+    old.add_argument("--baseline", metavar="REV", help="also run REV's robots/ simulator, alternating; print both")
     args = ap.parse_args(argv)
-    print(f"import robots.simulate + robots.replay (pydrake, cv2): {_IMPORT_S:.2f} s")
+    print(f"import robots.simulate + robots.replay (pydrake, cv2): {_IMPORT_S:.2f} s; {load_average()}")
+    keep = tempfile.TemporaryDirectory(prefix="bench-simulate-baseline-")
+    baseline = None if args.baseline is None else (args.baseline, *_baseline_modules(args.baseline, Path(keep.name)))
     out_dir = Path(tempfile.mkdtemp(prefix="bench-simulate-"))
     rng = np.random.default_rng(0)
     paths = {d: digit_trajectory(d, rng) for d in range(10)}
@@ -239,16 +268,18 @@ def main(argv: list[str] | None = None) -> int:
         }
         print(f"\n{name}: planner setup {t1 - t0:.3f} s")
         for controller in args.controllers.split(","):
-            settings = SimSettings(
+            kw = dict(
                 controller=controller,
                 max_saturated_fraction=1.0,
                 model_rotor_inertia=not args.no_model_rotor_inertia,
                 **gains,
             )
+            other = _old_way(spec, kw, args.compare, baseline)
             failures += _bench_robot(
-                spec, settings, plans, paths, None if args.no_record else out_dir, args.repeats, args.compare
+                spec, SimSettings(**kw), plans, paths, None if args.no_record else out_dir, args.repeats, other
             )
-    print()
+    print(f"\n{load_average()}")
+    keep.cleanup()
     for f in out_dir.iterdir():
         f.unlink()
     out_dir.rmdir()

@@ -12,14 +12,16 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import subprocess
+import sys
 import tarfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["baseline_tree", "load_average", "times_ms"]
+__all__ = ["baseline_package", "baseline_tree", "load_average", "times_ms"]
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -46,6 +48,21 @@ def baseline_tree(rev: str, folder: Path) -> Path:
     with tarfile.open(fileobj=io.BytesIO(data)) as tar:
         tar.extractall(folder, filter="data")
     return folder
+
+
+def baseline_package(rev: str, package: str, folder: Path) -> str:
+    """``rev``'s ``package/`` (``git archive``) unpacked under ``folder`` as the package
+    ``{package}_baseline``, its own imports of ``package`` renamed, and ``folder`` put first on
+    ``sys.path``; returns the new name (import its modules from it; the rest is this tree's)."""
+    data = subprocess.run(["git", "archive", rev, package], cwd=REPO, capture_output=True, check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(folder, filter="data")
+    name = f"{package}_baseline"
+    (folder / package).rename(folder / name)
+    for f in (folder / name).glob("*.py"):
+        f.write_text(re.sub(rf"\b{package}(?=[. ])", name, f.read_text()))
+    sys.path.insert(0, str(folder))
+    return name
 
 
 def load_average() -> str:
