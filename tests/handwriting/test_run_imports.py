@@ -35,8 +35,8 @@ def test_a_run_imports_neither_torch_nor_matplotlib(tmp_path):
 # of its steps: SciPy's ndimage (one function, handwriting.segment._find_objects now), the
 # simulator (robots.replay drew drawing.png through robots.simulate's re-exports), Drake's
 # inverse kinematics (the SNOPT fallback, built when a waypoint needs it), toppra (the
-# "toppra" retiming solver only) and rosbags' ROS 2 type stores (the bag's three types are
-# registered into the empty store).
+# "toppra" retiming solver only), rosbags' ROS 2 type stores (the bag's three types are
+# registered into the empty store) and xml.sax.saxutils (path.svg's numbers need no escaping).
 UNUSED_BY_A_NO_SIM_RUN = (
     "scipy.ndimage",
     "robots.simulate",
@@ -45,6 +45,7 @@ UNUSED_BY_A_NO_SIM_RUN = (
     "toppra",
     "rosbags.typesys.stores.ros2_humble",
     "rosbags.typesys.stores.ros2_dashing",
+    "xml.sax.saxutils",
 )
 # ... and what it must load to write its files (so that the test cannot pass on a run that
 # stopped early or wrote nothing).
@@ -68,7 +69,7 @@ def test_a_no_sim_command_imports_only_what_it_uses(tmp_path):
     )
     assert [m for m in USED_BY_A_NO_SIM_RUN if m not in loaded] == []
     heavy = ("torch", "matplotlib", "pydrake.all", *UNUSED_BY_A_NO_SIM_RUN)
-    assert sorted(m for m in loaded if m in heavy or m.split(".")[0] in heavy) == []
+    assert sorted(m for m in loaded if any(m == h or m.startswith(h + ".") for h in heavy)) == []
 
 
 def test_segments_find_objects_is_scipys():
