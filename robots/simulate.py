@@ -309,7 +309,7 @@ class Simulator:
             return self._checked(root, log, k)
         return _SUCCEEDED
 
-    def _checked(self, root, log: _RunLog, k: int):
+    def _checked(self, root, log: _RunLog, k: int) -> EventStatus:
         """The monitor's check at sample ``k``: SimulationError when it lost its step or a view,
         termination when the state diverged, else success."""
         t = k * self.settings.time_step_s if self._on_grid else root.get_time()

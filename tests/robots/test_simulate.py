@@ -360,6 +360,34 @@ def test_integral_action_keeps_drakes_controller_and_the_time_based_monitor(monk
         assert np.array_equal(getattr(fast, field), getattr(slow, field)), field
 
 
+@pytest.mark.parametrize("name", ["iiwa", "panda"])
+def test_the_contact_forces_read_after_the_run_are_each_steps_own(name):
+    """The monitor keeps a copy of the contact results where there is a contact and the forces
+    are read from the copies after the run: bit for bit what reading each step's results during
+    the run gives (the way before), on the "4" with its strokes."""
+    _, _, plan, _ = _setup(name, "real")
+    sim = Simulator(get_robot(name), SimSettings(controller="real"))
+    during: dict[int, float] = {}
+
+    def reading(root):
+        status = sim._monitor(root)
+        j = sim._log.next - 1 + sim._ahead  # the sample whose force the port gives now
+        if j <= sim._log.last:
+            results, f = sim._contact_port.Eval(sim._pctx), 0.0
+            for i in range(results.num_point_pair_contacts()):
+                info = results.point_pair_contact_info(i)
+                f += abs(float(info.contact_force() @ info.point_pair().nhat_BA_W))
+            during[j] = f
+        return status
+
+    sim._simulator.set_monitor(reading)
+    res = sim.run(plan.trajectory)
+    assert sorted(during) == list(range(1, res.n_samples)) and res.strokes_drawn == 2
+    expected = np.zeros(res.n_samples)
+    expected[list(during)] = list(during.values())
+    assert np.max(expected) > 0.5 and np.array_equal(res.contact_force, expected)
+
+
 @pytest.mark.parametrize("view", ["_arm_velocities", "_friction_out"])
 def test_a_lost_state_or_friction_view_stops_the_run(view):
     """The monitor reads the arm's velocities from a view of the plant's state and writes the
