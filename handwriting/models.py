@@ -231,13 +231,13 @@ class _MaxPool2(torch.autograd.Function):
     window and the index of each window's first maximum in row-major order (max_pool2d's; ties
     are common, a blank patch gives every position the same value), for max_pool2d's own
     backward. On the shared CPU, against this torch build's max_pool2d: forward and backward
-    1.2-1.4x faster, the forward alone (validation, inference) 5x.
+    1.8-2.2x faster, the forward alone (validation, inference) 5x.
     (A NaN in a window may send its gradient elsewhere than max_pool2d's.)
 
     The index is put together from the comparisons with bitwise operations and one uint8 offset
     (``torch.where`` on these data-dependent masks costs 3 ms of this build's CPU for the first
-    pooling's 192 x 10 x 18 x 18 windows, the bitwise form 0.1 ms): the forward with indices
-    9.5 -> 3.9 ms."""
+    pooling's 192 x 10 x 18 x 18 windows, the bitwise form 0.1-0.4 ms): the forward with indices
+    9.3-10 -> 7.3-7.8 ms."""
 
     @staticmethod
     def forward(ctx: Any, x: torch.Tensor) -> torch.Tensor:

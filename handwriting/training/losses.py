@@ -142,7 +142,7 @@ def _nearest(
     to_ink2, k_near = p.new_empty(b, t), torch.empty(b, t, dtype=torch.int64, device=p.device)
     to_path2, t_near = p.new_full((b, k), 1e12), torch.zeros(b, k, dtype=torch.int64, device=p.device)
     for i in range(0, b, _CHUNK):
-        rows, kb = order[i : i + _CHUNK], int(max(ends[i : i + _CHUNK]))
+        rows, kb = order[i : i + _CHUNK], max(ends[i : i + _CHUNK])
         d2 = pp[rows, :, None] + qq[rows, None, :kb]
         d2.sub_(torch.bmm(p[rows], qt[rows, :, :kb]), alpha=2.0)
         to_ink2[rows], k_near[rows] = d2.min(dim=2)
