@@ -11,8 +11,9 @@ at most 1.0 ms for a 28 x 28 array and 3 ms for a 480 px PNG, network and roll-o
 
 With the A/B (default), each case also runs "old": the plain computations that preprocessing's
 exact short cuts replace (``cv2.medianBlur`` always, ``np.median``, boxes from ``any``, the
-re-stroke on the whole canvas, NumPy's block mean, minimum and maximum over ``axis=(1, 3)``:
-:func:`reference_steps`), alternating with
+re-stroke on the whole canvas, NumPy's block mean, minimum and maximum over ``axis=(1, 3)``,
+a fresh array for every temporary instead of the thread's scratch memory: :func:`reference_steps`),
+alternating with
 "new" in rounds, and prints both medians and old / new. Both give the same bits
 (``tests/handwriting/test_preprocess_exact.py``).
 """
@@ -83,6 +84,10 @@ def _plain_block_min_max(a: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]
     return _blocks(a, k).min(axis=(1, 3)), _blocks(a, k).max(axis=(1, 3))
 
 
+def _fresh(name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+    return np.empty(shape, dtype)
+
+
 @contextlib.contextmanager
 def reference_steps() -> Iterator[None]:
     """Preprocessing with the plain computations its exact short cuts replace (the old way).
@@ -99,6 +104,8 @@ def reference_steps() -> Iterator[None]:
         (F, "_block_mean"): _plain_block_mean,
         (I, "_block_mean"): _plain_block_mean,
         (F, "_block_min_max"): _plain_block_min_max,
+        (F, "_scratch"): _fresh,
+        (K, "_scratch"): _fresh,
     }
     before = {(mod, name): getattr(mod, name) for mod, name in plain}  # AttributeError if renamed
     for (mod, name), fn in plain.items():

@@ -11,14 +11,13 @@ path's box, and the points a pen drew along (:func:`medial_axis_points`, on a ne
 from __future__ import annotations
 
 import functools
-import threading
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from handwriting.errors import BlankImageError
-from handwriting.image_files import _median, decode, to_grey
+from handwriting.image_files import _median, _scratch, decode, to_grey
 from handwriting.image_settings import DEFAULT_SETTINGS, ImageSource, Polarity, PreprocessSettings
 
 __all__ = ["Ink", "find_ink", "ink_mask", "medial_ridge", "stroke_width", "medial_axis_points"]
@@ -76,24 +75,6 @@ def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
     if bw == 0:
         raise ValueError("no ink to box")
     return x, y, x + bw, y + bh
-
-
-_SCRATCH = threading.local()
-_SCRATCH_MAX = DEFAULT_SETTINGS.work_size**2  # pixels: at most a default work image is kept
-
-
-def _scratch(name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
-    """An array for a temporary of :func:`find_ink` (contents undefined), kept per thread from one
-    image to the next when at most a default work image's size: glibc hands image-sized blocks
-    back to the kernel when they are freed, and each page costs a fault when the next image
-    touches it. Never part of what find_ink returns."""
-    pool = _SCRATCH.__dict__
-    a = pool.get(name)
-    if a is None or a.shape != shape or a.dtype != dtype:
-        a = np.empty(shape, dtype)
-        if a.size <= _SCRATCH_MAX:
-            pool[name] = a
-    return a
 
 
 def _odd(n: float) -> int:
@@ -261,7 +242,10 @@ def _medial(mask: np.ndarray) -> tuple[float, tuple[float, float, float, float]]
     return _width_from_dt(med), box
 
 
-def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
+def find_ink(g: np.ndarray, s: PreprocessSettings, name: str, *, transient: bool = False) -> Ink:
+    """The ink of grey work image ``g`` (see the module notes). With ``transient`` the Ink's
+    ``ink`` and ``labels`` may live in this thread's :func:`_scratch` memory: valid until the
+    thread's next transient call (for a caller that is done with the Ink by then)."""
     h, w = g.shape
     sigma = 0.8 if max(h, w) >= 96 else 0.5
     gs = cv2.GaussianBlur(g, (0, 0), sigma, dst=_scratch("blur", g.shape, np.float32), borderType=cv2.BORDER_REPLICATE)
@@ -290,7 +274,11 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
         paper = np.where(share < 0.5, np.minimum(paper, again), paper)
     if not is_light:
         paper = 1.0 - paper
-    bg = cv2.resize(paper, (w, h), interpolation=cv2.INTER_LINEAR) if paper.shape != gs.shape else paper
+    if paper.shape != gs.shape:
+        dst = _scratch("ink", gs.shape, np.float32) if transient else None
+        bg = cv2.resize(paper, (w, h), dst=dst, interpolation=cv2.INTER_LINEAR)
+    else:
+        bg = paper
     # (written over ``bg``, a fresh array: an image-sized block fewer to allocate)
     ink = cv2.subtract(gs, bg, dst=bg) if is_light else cv2.subtract(bg, gs, dst=bg)
     cv2.threshold(ink, 0.0, 0.0, cv2.THRESH_TOZERO, dst=ink)
@@ -305,7 +293,8 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
     _, mask = cv2.threshold(u8, t8, 1, cv2.THRESH_BINARY, dst=u8)
 
     # (connectedComponents + bincount is several times faster than ...WithStats here)
-    n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    dst = _scratch("labels", mask.shape, np.int32) if transient else None
+    n, labels = cv2.connectedComponents(mask, dst, connectivity=8, ltype=cv2.CV_32S)
     if n <= 1:
         raise BlankImageError(f"image {name} holds no ink")
     areas = np.bincount(labels[mask.view(bool)], minlength=n)[1:]  # the ink's labels only: 5x faster, same counts
