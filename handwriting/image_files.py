@@ -177,12 +177,15 @@ def _decode_pil(im: Image.Image, name: str, settings: PreprocessSettings, work_s
     colour = _apply_orientation(colour, orientation)
     if alpha is not None:
         alpha = _apply_orientation(alpha, orientation)
-    # decoded-upright -> decoded-raw -> full-raw -> full-upright
-    to_input = (
-        _orientation_matrix(orientation, raw_w, raw_h)
-        @ np.diag([draft_scale, draft_scale, 1.0])
-        @ np.linalg.inv(_orientation_matrix(orientation, dw, dh))
-    )
+    # decoded-upright -> decoded-raw -> full-raw -> full-upright (upright already: the scaling alone,
+    # the same floats as the product with identities)
+    to_input = np.diag([draft_scale, draft_scale, 1.0])
+    if orientation != 1:
+        to_input = (
+            _orientation_matrix(orientation, raw_w, raw_h)
+            @ to_input
+            @ np.linalg.inv(_orientation_matrix(orientation, dw, dh))
+        )
     return Decoded(colour, alpha, full, to_input, input_size, name)
 
 

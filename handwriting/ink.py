@@ -50,7 +50,7 @@ class Ink:
     def soft(self, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
         """Ink strength in [0, 1] (1 at the ink's core) in a window; other components removed."""
         soft = self.ink[y0:y1, x0:x1] * np.float32(1.0 / self.level)
-        np.minimum(soft, np.float32(1.0), out=soft)
+        cv2.threshold(soft, 1.0, 1.0, cv2.THRESH_TRUNC, dst=soft)  # np.minimum(soft, 1) for finite ink, ~4x faster
         if self.keep_lut is not None or self.region is not None:
             near = cv2.dilate(self.keep(y0, y1, x0, x1).astype(np.uint8), _SQUARE3)
             soft *= near

@@ -173,3 +173,25 @@ def test_transient_preprocessing_reuses_its_memory_and_the_default_does_not():
     np.testing.assert_array_equal(plain_ink.labels, ink.labels)
     for a in (plain, plain_ink.ink, plain_ink.labels):
         assert not any(np.shares_memory(a, F._scratch(n, a.shape, a.dtype)) for n in ("grey", "ink", "labels"))
+
+
+def test_soft_ink_is_the_plain_minimum():
+    """Ink.soft's truncation (cv2.threshold) against np.minimum, with and without other
+    components removed, on inks of MNIST-like digits and a photo."""
+    from bench.preprocess import digit_photo
+    from handwriting.datasets import make_dataset
+    from handwriting.image_files import decode, to_grey
+    from handwriting.image_settings import DEFAULT_SETTINGS as s
+
+    images = [(np.clip(d, 0, 1) * 255).astype(np.uint8) for d in make_dataset("human", per_digit=1, seed=2).images]
+    for im in images[:4] + [digit_photo(300, 400)]:
+        ink = K.find_ink(to_grey(decode(im, s, s.work_size), s, s.work_size)[0], s, "x")
+        h, w = ink.labels.shape
+        for lut in (None, np.arange(ink.labels.max() + 1) == 1):
+            part = ink.select(lut)
+            want = np.minimum(part.ink * np.float32(1.0 / part.level), np.float32(1.0))
+            if lut is not None:
+                want *= cv2.dilate(part.keep(0, h, 0, w).astype(np.uint8), K._SQUARE3)
+            got = part.soft(0, h, 0, w)
+            assert got.max() == 1.0 and got.dtype == np.float32
+            np.testing.assert_array_equal(got, want)
