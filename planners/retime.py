@@ -41,6 +41,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from planners._np import clip
+from planners._spline import d3_sides_by_joint, d12_by_joint
 from planners.errors import InvalidPathError, LimitsError
 from planners.ik import JointPath
 from planners.jerk import (
@@ -49,7 +50,6 @@ from planners.jerk import (
     filter_law,
     filter_width,
     jerk_speed_cap,
-    spline_d3_sides,
     straight_law,
     time_scaled,
 )
@@ -322,39 +322,48 @@ def _jerk_check(
     """Check a piece at ``rate_hz``, at the law's knots and where the spline's breakpoints are
     passed (see :class:`_Check`). The jerk jumps there (the path jerk ``sddd`` at the knots, the
     spline's third derivative at the breakpoints): both one-sided values are taken, the law and
-    the lower derivatives (continuous) evaluated once."""
+    the lower derivatives (continuous) evaluated once. The path's derivatives are (n, samples)
+    arrays (:mod:`planners._spline`: SciPy's floats), so the joint reductions run along rows."""
     n = max(int(math.ceil(piece.duration * rate_hz)) + 1, 2)
     tl = np.concatenate([np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(piece.path.x)])
     s, sd, sdd, sddd = piece.law(tl)
     i_left = clip(np.searchsorted(piece.t, tl, side="left") - 1, 0, len(piece.sdd) - 1)
     sddd_left = piece.sddd[i_left] if piece.sddd is not None else np.zeros(len(tl))
     path = piece.path
-    d1, d2 = path(s, 1), path(s, 2)
-    d3_sides = spline_d3_sides(path, s)
-    rv = np.max(np.abs(d1 * sd[:, None]) / v_max, axis=1)
-    ra = np.max(np.abs(d2 * (sd * sd)[:, None] + d1 * sdd[:, None]) / a_max, axis=1)
+    d1, d2 = d12_by_joint(path, s)  # (n, len(tl))
+    d3_sides = d3_sides_by_joint(path, s)
+    vel = d1 * sd
+    rv = (np.abs(vel) / np.reshape(v_max, (-1, 1))).max(axis=0)
+    ra = (np.abs(d2 * (sd * sd) + d1 * sdd) / np.reshape(a_max, (-1, 1))).max(axis=0)
     if tip_speed_limit is not None:
-        tip = sd if tip_gain is None else tip_gain(path(s), d1 * sd[:, None])
+        tip = sd if tip_gain is None else tip_gain(path(s), np.ascontiguousarray(vel.T))  # rows as before: J @ row
         rv = np.maximum(rv, tip / tip_speed_limit)
-    centre = 3.0 * d2 * (sd * sdd)[:, None]
-    sd3 = (sd**3)[:, None]
+    centre = 3.0 * d2 * (sd * sdd)
+    sd3 = sd**3
     # The four one-sided jerks (q''' side x sddd side), each as its path-shape part
     # q''' sd^3 + 3 q'' sd sdd and its time-law part q' sddd: r4[2 a + b] of shapes[a], laws[b].
     shapes = [d3 * sd3 + centre for d3 in d3_sides]
-    laws = [d1 * jj[:, None] for jj in (sddd, sddd_left)]
-    r4 = np.empty((4, *d1.shape))  # (4, len(tl), n)
+    laws = [d1 * jj for jj in (sddd, sddd_left)]
+    r4 = np.empty((4, *d1.shape))  # (4, n, len(tl))
     for m in range(4):
         np.add(shapes[m // 2], laws[m % 2], out=r4[m])
     np.abs(r4, out=r4)
-    r4 /= j_max
+    r4 /= np.reshape(j_max, (-1, 1))
     rj_all = r4.max(axis=0)
-    k = np.unravel_index(int(np.argmax(rj_all)), rj_all.shape)
-    m = int(np.argmax(r4[:, k[0], k[1]]))  # the first side with the largest jerk
+    # The first largest jerk in (sample, joint) order, as on (len(tl), n) arrays.
+    i, j = np.unravel_index(int(np.argmax(rj_all.T)), rj_all.T.shape)
+    m = int(np.argmax(r4[:, j, i]))  # the first side with the largest jerk
     shape, law_part = shapes[m // 2], laws[m % 2]
-    rj = rj_all.max(axis=1)
+    rj = rj_all.max(axis=0)
     stretch = np.maximum(np.maximum(rv / target, np.sqrt(ra / target)), np.cbrt(rj / target))
     return _Check(
-        float(rv.max()), float(ra.max()), float(rj_all[k]), bool(abs(law_part[k]) >= abs(shape[k])), s, sd, stretch
+        float(rv.max()),
+        float(ra.max()),
+        float(rj_all[j, i]),
+        bool(abs(law_part[j, i]) >= abs(shape[j, i])),
+        s,
+        sd,
+        stretch,
     )
 
 

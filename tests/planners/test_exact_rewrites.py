@@ -9,13 +9,17 @@ purpose (other numbers), delete the reference and its test.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from planners import path_speeds, retime, trajectory
 from planners._np import clip, solve1
+from planners._spline import d3_sides_by_joint, d12_by_joint
 from planners.ik import JointPathSolver
-from planners.jerk import CubicLaw, _law_at
+from planners.jerk import CubicLaw, _law_at, spline_d3_sides
+from planners.path_speeds import TipGain
 from planners.trajectory import TimedPiece
 
 
@@ -121,6 +125,52 @@ def _static_bound_before(r, w, h2):
     return np.minimum(pair.min(axis=(1, 2)), reach.min(axis=1))
 
 
+def _jerk_check_before(
+    piece: TimedPiece,
+    v_max,
+    a_max,
+    j_max,
+    rate_hz: float,
+    tip_speed_limit: float | None,
+    tip_gain: TipGain | None,
+    target: float,
+) -> retime._Check:
+    """retime._jerk_check before P2 of issue 13 ((len(tl), n) arrays from four CubicSpline calls)."""
+    n = max(int(math.ceil(piece.duration * rate_hz)) + 1, 2)
+    tl = np.concatenate([np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(piece.path.x)])
+    s, sd, sdd, sddd = piece.law(tl)
+    i_left = clip(np.searchsorted(piece.t, tl, side="left") - 1, 0, len(piece.sdd) - 1)
+    sddd_left = piece.sddd[i_left] if piece.sddd is not None else np.zeros(len(tl))
+    path = piece.path
+    d1, d2 = path(s, 1), path(s, 2)
+    d3_sides = spline_d3_sides(path, s)
+    rv = np.max(np.abs(d1 * sd[:, None]) / v_max, axis=1)
+    ra = np.max(np.abs(d2 * (sd * sd)[:, None] + d1 * sdd[:, None]) / a_max, axis=1)
+    if tip_speed_limit is not None:
+        tip = sd if tip_gain is None else tip_gain(path(s), d1 * sd[:, None])
+        rv = np.maximum(rv, tip / tip_speed_limit)
+    centre = 3.0 * d2 * (sd * sdd)[:, None]
+    sd3 = (sd**3)[:, None]
+    # The four one-sided jerks (q''' side x sddd side), each as its path-shape part
+    # q''' sd^3 + 3 q'' sd sdd and its time-law part q' sddd: r4[2 a + b] of shapes[a], laws[b].
+    shapes = [d3 * sd3 + centre for d3 in d3_sides]
+    laws = [d1 * jj[:, None] for jj in (sddd, sddd_left)]
+    r4 = np.empty((4, *d1.shape))  # (4, len(tl), n)
+    for m in range(4):
+        np.add(shapes[m // 2], laws[m % 2], out=r4[m])
+    np.abs(r4, out=r4)
+    r4 /= j_max
+    rj_all = r4.max(axis=0)
+    k = np.unravel_index(int(np.argmax(rj_all)), rj_all.shape)
+    m = int(np.argmax(r4[:, k[0], k[1]]))  # the first side with the largest jerk
+    shape, law_part = shapes[m // 2], laws[m % 2]
+    rj = rj_all.max(axis=1)
+    stretch = np.maximum(np.maximum(rv / target, np.sqrt(ra / target)), np.cbrt(rj / target))
+    return retime._Check(
+        float(rv.max()), float(ra.max()), float(rj_all[k]), bool(abs(law_part[k]) >= abs(shape[k])), s, sd, stretch
+    )
+
+
 def _spy(monkeypatch, module, name: str) -> list[tuple[tuple, object]]:
     """Record every call of ``module.name`` (its arguments and result) from now on."""
     calls: list[tuple[tuple, object]] = []
@@ -206,3 +256,31 @@ def test_filter_law_and_static_bound_same_floats(planner, make_random_plan, monk
         assert all(_same(getattr(law, f), getattr(before, f)) for f in ("t", "s", "sd", "sdd", "sddd"))
     for args, bound in bounds:
         assert _same(bound, _static_bound_before(*args))
+
+
+def test_spline_derivatives_by_joint_are_scipys(planner, make_random_plan):
+    """planners._spline's q', q'' and one-sided q''' equal CubicSpline's (transposed) byte for
+    byte: random and breakpoint coordinates, just below each breakpoint, both ends, every piece
+    of a plan."""
+    plan = planner.plan_pen_plan(make_random_plan(planner, np.random.default_rng(11)))
+    rng = np.random.default_rng(0)
+    for piece in plan.trajectory.pieces:
+        path = piece.path
+        s = np.r_[rng.uniform(path.x[0], path.x[-1], 200), path.x, np.nextafter(path.x[1:], -np.inf)]
+        d1, d2 = d12_by_joint(path, s)
+        assert _same(d1.T.copy(), path(s, 1)) and _same(d2.T.copy(), path(s, 2))
+        assert all(_same(a.T.copy(), b) for a, b in zip(d3_sides_by_joint(path, s), spline_d3_sides(path, s)))
+
+
+def test_jerk_check_same_floats(planner, make_random_plan, monkeypatch):
+    """Every dense jerk check of two plans (the default and one with a tip speed limit) against
+    the replaced code, every field."""
+    checks = _spy(monkeypatch, retime, "_jerk_check")
+    pen_plan = make_random_plan(planner, np.random.default_rng(17))
+    planner.plan_pen_plan(pen_plan)
+    planner.plan_pen_plan(pen_plan, tip_speed_limit=0.05)
+    assert len(checks) >= 4
+    fields = ("rv", "ra", "rj", "law_dominated", "s", "sd", "stretch")
+    for args, check in checks:
+        before = _jerk_check_before(*args)
+        assert all(_same(getattr(check, f), getattr(before, f)) for f in fields)
