@@ -270,12 +270,10 @@ def _median_ms(fn, repeat: int) -> tuple[float, float]:
 def image_to_path(repeat: int, tmp: Path) -> dict[str, float]:
     """Preprocess + network + roll-out, NumPy network and torch network, one thread."""
     import cv2
-    import numpy as np
     import torch
-    from PIL import Image
 
     import handwriting
-    from handwriting.datasets import make_dataset
+    from bench.preprocess import goal_inputs
     from handwriting.models import load_model as load_torch_model
     from handwriting.pipeline import _single_threaded
 
@@ -283,11 +281,8 @@ def image_to_path(repeat: int, tmp: Path) -> dict[str, float]:
     torch.set_num_threads(1)
     cv2.setNumThreads(1)  # preprocessing on one thread too, as the goal says (OpenCV's default: every core)
     fast, slow = handwriting.load_model(), load_torch_model()
-    img8 = (np.clip(make_dataset("s-mnist", per_digit=1, seed=5).images[3], 0, 1) * 255).astype(np.uint8)
-    png = tmp / "digit480.png"
-    Image.fromarray(np.kron(255 - img8, np.ones((12, 12), np.uint8))).save(png)
     out = {}
-    for name, src in (("28 x 28 array", img8[6:34, 6:34].copy()), ("480 px PNG", png)):
+    for name, src in zip(("28 x 28 array", "480 px PNG"), goal_inputs(tmp).values()):
         x = handwriting.preprocess(src)[None]
         pre = _median_ms(lambda src=src: handwriting.preprocess(src), repeat)
         new = _median_ms(lambda x=x: fast.predict_trajectories(x), repeat)

@@ -12,7 +12,8 @@ at most 1.0 ms for a 28 x 28 array and 3 ms for a 480 px PNG, network and roll-o
 With the A/B (default), each case also runs "old": the plain computations that preprocessing's
 exact short cuts replace (``cv2.medianBlur`` always, ``np.median``, boxes from ``any``, the
 re-stroke on the whole canvas, NumPy's block mean, minimum and maximum over ``axis=(1, 3)``,
-a fresh array for every temporary instead of the thread's scratch memory: :func:`reference_steps`),
+a fresh array for every temporary instead of the thread's scratch memory, ``np.minimum``
+for a truncation: :func:`reference_steps`),
 alternating with
 "new" in rounds, and prints both medians and old / new. Both give the same bits
 (``tests/handwriting/test_preprocess_exact.py``).
@@ -84,6 +85,10 @@ def _plain_block_min_max(a: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]
     return _blocks(a, k).min(axis=(1, 3)), _blocks(a, k).max(axis=(1, 3))
 
 
+def _plain_at_most_one(a: np.ndarray) -> np.ndarray:
+    return np.minimum(a, np.float32(1.0), out=a)
+
+
 def _fresh(name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
     return np.empty(shape, dtype)
 
@@ -106,6 +111,7 @@ def reference_steps() -> Iterator[None]:
         (F, "_block_min_max"): _plain_block_min_max,
         (F, "_scratch"): _fresh,
         (K, "_scratch"): _fresh,
+        (K, "_at_most_one"): _plain_at_most_one,
     }
     before = {(mod, name): getattr(mod, name) for mod, name in plain}  # AttributeError if renamed
     for (mod, name), fn in plain.items():
@@ -137,6 +143,17 @@ def ab_ms(fn: Callable[[], object], repeat: int, rounds: int = 5) -> tuple[float
     return float(np.median(old)), float(np.median(new))
 
 
+def goal_inputs(tmp: Path) -> dict[str, object]:
+    """bench/e2e.py's image-to-path inputs: an s-MNIST digit's 28 x 28 array, and the same digit
+    as a 480 x 480 grey PNG (written to ``tmp``)."""
+    from handwriting.datasets import make_dataset
+
+    img8 = (np.clip(make_dataset("s-mnist", per_digit=1, seed=5).images[3], 0, 1) * 255).astype(np.uint8)
+    png = tmp / "digit480.png"
+    Image.fromarray(np.kron(255 - img8, np.ones((12, 12), np.uint8))).save(png)
+    return {"e2e's 28 x 28 array": img8[6:34, 6:34].copy(), "e2e's 480 px PNG (read + preprocess)": png}
+
+
 def cases(tmp: Path) -> dict[str, object]:
     """The benched inputs by name: arrays, then files written to ``tmp``."""
     mnist_like = cv2.resize(
@@ -148,7 +165,9 @@ def cases(tmp: Path) -> dict[str, object]:
         "array 1280 x 960 RGB (photo)": digit_photo(960, 1280),
         "array 4032 x 3024 RGB (12 MP photo)": digit_photo(3024, 4032),
     }
-    out: dict[str, object] = dict(arrays)
+    out: dict[str, object] = {}
+    out.update(goal_inputs(tmp))
+    out.update(arrays)
     example = Path(__file__).resolve().parents[1] / "examples" / "digit3.png"
     if example.exists():
         out["file examples/digit3.png (400 x 400 grey PNG)"] = example

@@ -50,7 +50,7 @@ class Ink:
     def soft(self, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
         """Ink strength in [0, 1] (1 at the ink's core) in a window; other components removed."""
         soft = self.ink[y0:y1, x0:x1] * np.float32(1.0 / self.level)
-        cv2.threshold(soft, 1.0, 1.0, cv2.THRESH_TRUNC, dst=soft)  # np.minimum(soft, 1) for finite ink, ~4x faster
+        _at_most_one(soft)
         if self.keep_lut is not None or self.region is not None:
             near = cv2.dilate(self.keep(y0, y1, x0, x1).astype(np.uint8), _SQUARE3)
             soft *= near
@@ -67,6 +67,12 @@ class Ink:
         out.width, (rx0, ry0, rx1, ry1) = _medial(keep[y0:y1, x0:x1])
         out.axis_box = (x0 + rx0, y0 + ry0, x0 + rx1, y0 + ry1)
         return out
+
+
+def _at_most_one(a: np.ndarray) -> np.ndarray:
+    """``np.minimum(a, 1, out=a)`` for finite float32 ``a``, by OpenCV's truncation (~4x faster)."""
+    cv2.threshold(a, 1.0, 1.0, cv2.THRESH_TRUNC, dst=a)
+    return a
 
 
 def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
