@@ -12,8 +12,8 @@ at most 1.0 ms for a 28 x 28 array and 3 ms for a 480 px PNG, network and roll-o
 With the A/B (default), each case also runs "old": the plain computations that preprocessing's
 exact short cuts replace (``cv2.medianBlur`` always, ``np.median``, boxes from ``any``, the
 re-stroke on the whole canvas, NumPy's block mean, minimum and maximum over ``axis=(1, 3)``,
-a fresh array for every temporary instead of the thread's scratch memory, ``np.minimum``
-for a truncation: :func:`reference_steps`),
+``np.minimum`` for a
+truncation: :func:`reference_steps`),
 alternating with
 "new" in rounds, and prints both medians and old / new. Both give the same bits
 (``tests/handwriting/test_preprocess_exact.py``).
@@ -89,10 +89,6 @@ def _plain_at_most_one(a: np.ndarray) -> np.ndarray:
     return np.minimum(a, np.float32(1.0), out=a)
 
 
-def _fresh(name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
-    return np.empty(shape, dtype)
-
-
 @contextlib.contextmanager
 def reference_steps() -> Iterator[None]:
     """Preprocessing with the plain computations its exact short cuts replace (the old way).
@@ -109,8 +105,6 @@ def reference_steps() -> Iterator[None]:
         (F, "_block_mean"): _plain_block_mean,
         (I, "_block_mean"): _plain_block_mean,
         (F, "_block_min_max"): _plain_block_min_max,
-        (F, "_scratch"): _fresh,
-        (K, "_scratch"): _fresh,
         (K, "_at_most_one"): _plain_at_most_one,
     }
     before = {(mod, name): getattr(mod, name) for mod, name in plain}  # AttributeError if renamed

@@ -12,7 +12,6 @@ full size. The module notes of :mod:`handwriting.images` describe the inputs acc
 from __future__ import annotations
 
 import os
-import threading
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -306,27 +305,6 @@ def decode(source: ImageSource, settings: PreprocessSettings, work_size: int | N
     raise NotAnImageError(f"expected an image path, a NumPy array or a PIL image, got {type(source).__name__}")
 
 
-_SCRATCH = threading.local()
-_SCRATCH_MAX = 4 * DEFAULT_SETTINGS.work_size**2  # bytes: at most a default work image of float32 is kept
-
-
-def _scratch(name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
-    """An array for a temporary of preprocessing (contents undefined), its memory kept per
-    thread and per ``name`` from one image to the next when it holds at most a default float32
-    work image: glibc hands image-sized blocks back to the kernel when they are freed, and each
-    page costs a fault when the next image touches it. The memory is one byte buffer that any
-    shape and dtype of at most its size views (a crop's size changes from image to image); a
-    larger request grows it. Only for arrays that no caller keeps past the next use of ``name``."""
-    nbytes = int(np.prod(shape)) * np.dtype(dtype).itemsize
-    if nbytes > _SCRATCH_MAX:
-        return np.empty(shape, dtype)
-    pool = _SCRATCH.__dict__
-    buf = pool.get(name)
-    if buf is None or buf.size < nbytes:
-        buf = pool[name] = np.empty(nbytes, np.uint8)
-    return buf[:nbytes].view(dtype).reshape(shape)
-
-
 _MIN_WORK = 160  # smaller images are upsampled to about this size before the ink is traced
 
 
@@ -445,14 +423,10 @@ def _ink_window(
     return int(x0), int(y0), int(x1), int(y1)
 
 
-def to_grey(
-    dec: Decoded, settings: PreprocessSettings, work_size: int | None, *, transient: bool = False
-) -> tuple[np.ndarray, np.ndarray]:
+def to_grey(dec: Decoded, settings: PreprocessSettings, work_size: int | None) -> tuple[np.ndarray, np.ndarray]:
     """Grey float32 (h, w) in [0, 1], downscaled to ``work_size``, and the (3, 3) map from its
     pixels to the input image's pixels. A large image is first cropped to its ink
-    (:func:`_ink_window`), so a small digit on a big page or a long strip keeps its pixels.
-    With ``transient`` the grey image may live in this thread's :func:`_scratch` memory: valid
-    until the thread's next transient call (for a caller that is done with it by then)."""
+    (:func:`_ink_window`), so a small digit on a big page or a long strip keeps its pixels."""
     colour, alpha = dec.colour, dec.alpha
     inv_full = np.float32(1.0 / dec.full_scale)
     if colour.ndim == 3:
@@ -466,8 +440,7 @@ def to_grey(
         crop[:2, 2] = (x0, y0)
     if alpha is None:
         g, n = _halve(colour, work_size)
-        out = _scratch("grey", g.shape, np.float32) if transient else None
-        grey = np.multiply(g, inv_full, dtype=np.float32, out=out)  # one pass: g converted exactly, then scaled
+        grey = np.multiply(g, inv_full, dtype=np.float32)  # one pass: g converted exactly, then scaled
         if g.dtype != np.uint8 and g.dtype != np.uint16:
             np.clip(grey, 0.0, 1.0, out=grey)
     else:

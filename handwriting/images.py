@@ -254,9 +254,9 @@ def preprocess_details(image: ImageSource, *, settings: PreprocessSettings | Non
     """
     s = settings or DEFAULT_SETTINGS
     dec = decode(image, s, s.work_size)
-    grey, work_to_input = to_grey(dec, s, s.work_size, transient=True)
-    ink = find_ink(grey, s, dec.name, transient=True)
-    return render(ink, s, work_to_input, dec.input_size, dec.name)  # keeps none of grey's or ink's arrays
+    grey, work_to_input = to_grey(dec, s, s.work_size)
+    ink = find_ink(grey, s, dec.name)
+    return render(ink, s, work_to_input, dec.input_size, dec.name)
 
 
 @overload

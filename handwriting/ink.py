@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from handwriting.errors import BlankImageError
-from handwriting.image_files import _median, _scratch, decode, to_grey
+from handwriting.image_files import _median, decode, to_grey
 from handwriting.image_settings import DEFAULT_SETTINGS, ImageSource, Polarity, PreprocessSettings
 
 __all__ = ["Ink", "find_ink", "ink_mask", "medial_ridge", "stroke_width", "medial_axis_points"]
@@ -248,13 +248,15 @@ def _medial(mask: np.ndarray) -> tuple[float, tuple[float, float, float, float]]
     return _width_from_dt(med), box
 
 
-def find_ink(g: np.ndarray, s: PreprocessSettings, name: str, *, transient: bool = False) -> Ink:
-    """The ink of grey work image ``g`` (see the module notes). With ``transient`` the Ink's
-    ``ink`` and ``labels`` may live in this thread's :func:`_scratch` memory: valid until the
-    thread's next transient call (for a caller that is done with the Ink by then)."""
+def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
+    """The ink of grey work image ``g`` (see the module notes).
+
+    Its temporaries are fresh arrays: glibc hands the blocks freed by one step to the next, so
+    the working set stays small (a pool of per-thread buffers, tried, was 5-8 % slower beside the
+    network; see docs/results.md, issue 13, I2)."""
     h, w = g.shape
     sigma = 0.8 if max(h, w) >= 96 else 0.5
-    gs = cv2.GaussianBlur(g, (0, 0), sigma, dst=_scratch("blur", g.shape, np.float32), borderType=cv2.BORDER_REPLICATE)
+    gs = cv2.GaussianBlur(g, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
     small = _shrink(gs)
 
     # Polarity: which way does the ink stand out from the (median-estimated) paper?
@@ -280,11 +282,7 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str, *, transient: bool
         paper = np.where(share < 0.5, np.minimum(paper, again), paper)
     if not is_light:
         paper = 1.0 - paper
-    if paper.shape != gs.shape:
-        dst = _scratch("ink", gs.shape, np.float32) if transient else None
-        bg = cv2.resize(paper, (w, h), dst=dst, interpolation=cv2.INTER_LINEAR)
-    else:
-        bg = paper
+    bg = cv2.resize(paper, (w, h), interpolation=cv2.INTER_LINEAR) if paper.shape != gs.shape else paper
     # (written over ``bg``, a fresh array: an image-sized block fewer to allocate)
     ink = cv2.subtract(gs, bg, dst=bg) if is_light else cv2.subtract(bg, gs, dst=bg)
     cv2.threshold(ink, 0.0, 0.0, cv2.THRESH_TOZERO, dst=ink)
@@ -293,19 +291,18 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str, *, transient: bool
         raise BlankImageError(
             f"image {name} is blank: no ink stands out from the paper (contrast {level:.2f}, needs {s.min_contrast:g})"
         )
-    u8 = cv2.convertScaleAbs(ink, dst=_scratch("u8", ink.shape, np.uint8), alpha=255.0 / level)
-    otsu, _ = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU, dst=_scratch("otsu", u8.shape, np.uint8))
+    u8 = cv2.convertScaleAbs(ink, alpha=255.0 / level)
+    otsu, _ = cv2.threshold(u8, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
     t8 = int(np.clip(otsu, 0.3 * 255, 0.6 * 255))
     _, mask = cv2.threshold(u8, t8, 1, cv2.THRESH_BINARY, dst=u8)
 
     # (connectedComponents + bincount is several times faster than ...WithStats here)
-    dst = _scratch("labels", mask.shape, np.int32) if transient else None
-    n, labels = cv2.connectedComponents(mask, dst, connectivity=8, ltype=cv2.CV_32S)
+    n, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
     if n <= 1:
         raise BlankImageError(f"image {name} holds no ink")
     areas = np.bincount(labels[mask.view(bool)], minlength=n)[1:]  # the ink's labels only: 5x faster, same counts
     biggest = 1 + int(np.argmax(areas))
-    bx0, by0, bx1, by1 = _box(np.equal(labels, biggest, out=_scratch("big", labels.shape, np.bool_)))
+    bx0, by0, bx1, by1 = _box(labels == biggest)
     bw, bh = bx1 - bx0, by1 - by0
     if max(bw, bh) < max(3.0, 0.02 * max(h, w)):
         raise BlankImageError(f"image {name} holds only specks of ink (largest {bw} x {bh} px of {w} x {h}), no digit")

@@ -104,9 +104,9 @@ def test_preprocessing_is_the_plain_computations_bit_for_bit():
         assert a[2:] == b[2:]
 
 
-def test_find_ink_scratch_is_per_thread_and_never_returned():
-    """find_ink's reused temporaries: an Ink stays as it was when the next image is read, and
-    images preprocessed in two threads at once give what they give one after the other."""
+def test_preprocessing_in_threads_is_preprocessing_one_after_the_other():
+    """Images preprocessed in two threads at once give what they give one after the other, and
+    an Ink stays as it was when the next image is read."""
     from concurrent.futures import ThreadPoolExecutor
 
     from handwriting.datasets import make_dataset
@@ -126,53 +126,6 @@ def test_find_ink_scratch_is_per_thread_and_never_returned():
         together = list(pool.map(I.preprocess, images * 3))
     for i, out in enumerate(together):
         np.testing.assert_array_equal(out, alone[i % len(images)])
-
-
-def test_scratch_is_reused_within_a_thread_only():
-    """The pool itself: the same memory again for the same name in one thread, whatever the
-    shape and dtype (a larger request grows it), separate memory per name and per thread, and
-    a fresh array each time when larger than a default float32 work image."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    a = F._scratch("test", (64, 48), np.float32)
-    assert a.shape == (64, 48) and a.dtype == np.float32 and a.flags.c_contiguous
-    assert np.shares_memory(F._scratch("test", (64, 48), np.float32), a)
-    with ThreadPoolExecutor(1) as pool:
-        other = pool.submit(F._scratch, "test", (64, 48), np.float32).result()
-    assert not np.shares_memory(other, a)
-    assert np.shares_memory(F._scratch("test", (64, 48), np.float32), a)  # the other thread left this one's alone
-    assert not np.shares_memory(F._scratch("test other", (64, 48), np.float32), a)
-    b = F._scratch("test", (30, 50), np.uint8)  # a smaller crop, another dtype: the same memory
-    assert b.shape == (30, 50) and b.dtype == np.uint8 and np.shares_memory(b, a)
-    grown = F._scratch("test", (128, 48), np.float32)
-    assert grown.shape == (128, 48) and not np.shares_memory(grown, a)
-    assert np.shares_memory(F._scratch("test", (64, 48), np.float32), grown)
-    big = F._scratch("test big", (513, 512), np.float32)
-    assert not np.shares_memory(F._scratch("test big", (513, 512), np.float32), big)
-    top = F._scratch("test big", (512, 512), np.float32)
-    assert np.shares_memory(F._scratch("test big", (512, 512), np.float32), top)
-
-
-def test_transient_preprocessing_reuses_its_memory_and_the_default_does_not():
-    """preprocess_details reads the work image and its ink into the thread's scratch memory
-    (to_grey / find_ink with ``transient``); called plainly they return fresh arrays."""
-    from handwriting.image_files import decode, to_grey
-    from handwriting.image_settings import DEFAULT_SETTINGS as s
-
-    page = np.full((480, 480), 255, np.uint8)
-    cv2.putText(page, "3", (120, 380), cv2.FONT_HERSHEY_SIMPLEX, 12, 0, 30)
-    dec = decode(page, s, s.work_size)
-    grey = to_grey(dec, s, s.work_size, transient=True)[0]
-    ink = K.find_ink(grey, s, "page", transient=True)
-    assert np.shares_memory(grey, F._scratch("grey", grey.shape, np.float32))
-    assert np.shares_memory(ink.ink, F._scratch("ink", grey.shape, np.float32))
-    assert np.shares_memory(ink.labels, F._scratch("labels", grey.shape, np.int32))
-    plain = to_grey(dec, s, s.work_size)[0]
-    plain_ink = K.find_ink(plain, s, "page")
-    np.testing.assert_array_equal(plain, grey)
-    np.testing.assert_array_equal(plain_ink.labels, ink.labels)
-    for a in (plain, plain_ink.ink, plain_ink.labels):
-        assert not any(np.shares_memory(a, F._scratch(n, a.shape, a.dtype)) for n in ("grey", "ink", "labels"))
 
 
 def test_soft_ink_is_the_plain_minimum():
