@@ -1,6 +1,6 @@
 """Latency of ``handwriting.preprocess`` on images people make (median over repeated runs).
 
-    python bench/preprocess.py [--repeat N] [--threads N] [--no-ab]
+    python bench/preprocess.py [--repeat N] [--threads N] [--no-ab] [--calls]
 
 Prints the median, 90th percentile and minimum per case, with OpenCV held to ``--threads``
 threads (default 1: the image-to-path goal is one thread), the process's CPU time per call and
@@ -17,6 +17,9 @@ truncation: :func:`reference_steps`),
 alternating with
 "new" in rounds, and prints both medians and old / new. Both give the same bits
 (``tests/handwriting/test_preprocess_exact.py``).
+
+``--calls``: the goal's two inputs the way the goal runs them (the NumPy network loaded,
+preprocessing and the network in turn): each stage's median and each OpenCV call's.
 """
 
 from __future__ import annotations
@@ -172,17 +175,88 @@ def cases(tmp: Path) -> dict[str, object]:
     return out
 
 
+_TIMED_CV2 = (
+    "GaussianBlur", "blur", "boxFilter", "boundingRect", "connectedComponents", "convertScaleAbs", "copyMakeBorder",
+    "dilate", "distanceTransform", "medianBlur", "resize", "subtract", "threshold", "warpAffine",
+)  # fmt: skip
+
+
+@contextlib.contextmanager
+def timed_cv2_calls(times: dict[str, list[float]]) -> Iterator[None]:
+    """Every call of the OpenCV functions preprocessing uses, timed (perf_counter, s) into
+    ``times`` under "name input-shape dtype" (the modules look ``cv2.name`` up at each call)."""
+    saved = {name: getattr(cv2, name) for name in _TIMED_CV2}
+
+    def timed(name: str, fn: Callable) -> Callable:
+        def call(*args, **kwargs):
+            t0 = time.perf_counter()
+            out = fn(*args, **kwargs)
+            a, rest = args[0], [v for v in args[1:4] if isinstance(v, (int, float, tuple))]
+            times.setdefault(f"{name} {a.shape} {a.dtype} {rest}", []).append(time.perf_counter() - t0)
+            return out
+
+        return call
+
+    for name, fn in saved.items():
+        setattr(cv2, name, timed(name, fn))
+    try:
+        yield
+    finally:
+        for name, fn in saved.items():
+            setattr(cv2, name, fn)
+
+
+def profile_calls(tmp: Path, repeat: int, top: int = 14) -> None:
+    """The goal's two inputs as the goal runs them (the NumPy network loaded, preprocess and
+    network in turn): median time of each stage (the network with its roll-out) and of each
+    OpenCV call (with its scalar arguments)."""
+    from handwriting.inference import load_model
+    from handwriting.pipeline import _single_threaded
+
+    _single_threaded()
+    model = load_model()
+    s = F.DEFAULT_SETTINGS
+    for name, src in goal_inputs(tmp).items():
+        stages: dict[str, list[float]] = {k: [] for k in ("decode", "to_grey", "find_ink", "render", "network")}
+        calls: dict[str, list[float]] = {}
+        for i in range(repeat + 10):
+            t = [time.perf_counter()]
+            dec = F.decode(src, s, s.work_size)
+            t.append(time.perf_counter())
+            with timed_cv2_calls(calls if i >= 10 else {}):
+                grey, to_input = F.to_grey(dec, s, s.work_size)
+                t.append(time.perf_counter())
+                ink = K.find_ink(grey, s, dec.name)
+                t.append(time.perf_counter())
+                x = I.render(ink, s, to_input, dec.input_size, dec.name).image
+                t.append(time.perf_counter())
+            model.predict_trajectories(x[None])
+            t.append(time.perf_counter())
+            for k, t0, t1 in zip(stages, t, t[1:]):
+                stages[k].append(t1 - t0)
+        print(f"{name}: " + ", ".join(f"{k} {np.median(v[10:]) * 1e3:.3f}" for k, v in stages.items()) + " ms")
+        for key, ts in sorted(calls.items(), key=lambda kv: -sum(kv[1]))[:top]:
+            print(f"  {np.median(ts) * 1e6:7.1f} us x {len(ts) // repeat}  cv2.{key}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=100, help="runs per case (default 100; files a quarter)")
     ap.add_argument("--threads", type=int, default=1, help="OpenCV threads (default 1)")
     ap.add_argument("--no-ab", action="store_true", help="skip the old-way runs")
+    ap.add_argument(
+        "--calls", action="store_true", help="only the goal's two inputs beside the network: each stage and OpenCV call"
+    )
     args = ap.parse_args(argv)
     cv2.setNumThreads(args.threads)
     print(
         f"OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads; {os.cpu_count()} CPUs; repeat {args.repeat}; "
         f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
     )
+    if args.calls:
+        with tempfile.TemporaryDirectory() as tmp:
+            profile_calls(Path(tmp), args.repeat)
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         rows = []
         for name, src in cases(Path(tmp)).items():
