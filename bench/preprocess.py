@@ -12,10 +12,8 @@ at most 1.0 ms for a 28 x 28 array and 3 ms for a 480 px PNG, network and roll-o
 With the A/B (default), each case also runs "old": the plain computations that preprocessing's
 exact short cuts replace (``cv2.medianBlur`` always, ``np.median``, boxes from ``any``, the
 re-stroke on the whole canvas, NumPy's block mean, minimum and maximum over ``axis=(1, 3)``,
-``np.minimum`` for a
-truncation: :func:`reference_steps`),
-alternating with
-"new" in rounds, and prints both medians and old / new. Both give the same bits
+``np.minimum`` for the soft ink's cap at 1: :func:`reference_steps`), alternating with "new" in
+rounds, and prints both medians and old / new. Both give the same bits
 (``tests/handwriting/test_preprocess_exact.py``).
 
 ``--calls``: the goal's two inputs the way the goal runs them (the NumPy network loaded,
