@@ -127,7 +127,8 @@ class TimedPiece:
             tau[d <= 0.0] = 0.0
             moving = ~end
             with np.errstate(divide="ignore", invalid="ignore"):
-                for _ in range(8):  # Newton steps, clipped to [0, h]
+                prev = None
+                for rounds in range(8):  # Newton steps, clipped to [0, h]
                     f = cubic(tau)
                     if (np.abs(f) <= tol).all():
                         break
@@ -138,7 +139,14 @@ class TimedPiece:
                     # equals itself, and the test is bit for bit.
                     if nt.tobytes() == tau.tobytes():
                         break
-                    tau = nt
+                    if prev is not None and _settled(tau, nt, prev):
+                        # The rounds left alternate: the next stops at its tolerance check with nt,
+                        # the one after cannot (tau failed it); else an even number of them ends
+                        # at nt, an odd one at tau. Stopping here gives their floats.
+                        if (7 - rounds) % 2 == 0 or (np.abs(cubic(nt)) <= tol).all():
+                            tau = nt
+                        break
+                    prev, tau = tau, nt
             left = np.flatnonzero((np.abs(cubic(tau)) > tol) & moving)
             if len(left):  # the few Newton did not finish (near rest): bisection on those only
                 lo, hi = np.zeros(len(left)), h[left]
@@ -187,6 +195,14 @@ class TimedPiece:
         breakpoints are passed, each just before and just after (1 ns)."""
         knots = np.concatenate([self.t, self.time_at(self.path.x)])
         return clip(np.concatenate([knots - 1e-9, knots + 1e-9]), 0.0, self.t[-1])
+
+
+def _settled(tau: np.ndarray, nt: np.ndarray, prev: np.ndarray) -> bool:
+    """Whether :meth:`TimedPiece.time_at`'s Newton rounds have settled into a cycle of two: every
+    lane at a fixed point of the step (``nt == tau``) or back where it was a round ago (``nt ==
+    prev``), bit for bit. The rounds after then alternate between ``nt`` and ``tau``."""
+    bits = nt.view(np.int64)
+    return bool(((bits == tau.view(np.int64)) | (bits == prev.view(np.int64))).all())
 
 
 class JointTrajectory:
