@@ -474,14 +474,25 @@ def _lowered_cap(grid: np.ndarray, sd: np.ndarray, check: _Check, w: float) -> n
     """Path-speed bound (len(grid),) that slows the TOPP-RA profile ``sd`` (len(grid),) down only
     near the samples of ``check`` that pass a limit: by their stretch ``k`` (speed / k, so the
     ``sd^2`` acceleration terms / k^2 and the ``sd^3`` jerk term / k^3), over the stretch of path
-    the filter window mixes (``sd w`` either side, at least one grid interval); inf elsewhere."""
+    the filter window mixes (``sd w`` either side, at least one grid interval); inf elsewhere.
+    ``check`` has such a sample (the caller's condition).
+
+    The (samples, grid) test is made on the grid points that can pass it only: those within the
+    widest reach (plus their ``hg``) of the nearest such sample. Rounding is monotone, so the
+    nearest sample in ``s`` is the nearest in floats too and a narrower reach never passes
+    where the widest fails: the other points would fail it for every sample, as before."""
     bad = check.stretch > 1.0
     sb, kb = check.s[bad], check.stretch[bad]
     reach = np.maximum(check.sd[bad] * w, 0.0)
     h = np.diff(grid)
     hg = np.r_[h[:1], np.maximum(h[:-1], h[1:]), h[-1:]]  # the larger neighbouring grid interval
-    near = np.abs(grid[None, :] - sb[:, None]) <= (reach[:, None] + hg[None, :])
-    k = np.where(near, kb[:, None], 1.0).max(axis=0)
+    ss = np.sort(sb)
+    pos = np.searchsorted(ss, grid)
+    gap = np.minimum(np.abs(grid - ss[np.maximum(pos - 1, 0)]), np.abs(grid - ss[np.minimum(pos, len(ss) - 1)]))
+    cand = np.flatnonzero(gap <= np.fmax.reduce(reach) + hg)  # fmax: a nan reach passes nowhere
+    near = np.abs(grid[None, cand] - sb[:, None]) <= (reach[:, None] + hg[None, cand])
+    k = np.ones(len(grid))
+    k[cand] = np.where(near, kb[:, None], 1.0).max(axis=0)
     return np.where(k > 1.0, sd / k, np.inf)
 
 

@@ -284,3 +284,26 @@ def test_jerk_check_same_floats(planner, make_random_plan, monkeypatch):
     for args, check in checks:
         before = _jerk_check_before(*args)
         assert all(_same(getattr(check, f), getattr(before, f)) for f in fields)
+
+
+def _lowered_cap_before(grid, sd, check, w):
+    """retime._lowered_cap before P2 of issue 13 (the whole (samples, grid) test)."""
+    bad = check.stretch > 1.0
+    sb, kb = check.s[bad], check.stretch[bad]
+    reach = np.maximum(check.sd[bad] * w, 0.0)
+    h = np.diff(grid)
+    hg = np.r_[h[:1], np.maximum(h[:-1], h[1:]), h[-1:]]  # the larger neighbouring grid interval
+    near = np.abs(grid[None, :] - sb[:, None]) <= (reach[:, None] + hg[None, :])
+    k = np.where(near, kb[:, None], 1.0).max(axis=0)
+    return np.where(k > 1.0, sd / k, np.inf)
+
+
+def test_lowered_cap_same_floats(planner, make_random_plan, monkeypatch):
+    """Every local slow-down's lowered cap of a few random plans against the replaced code."""
+    caps = _spy(monkeypatch, retime, "_lowered_cap")
+    rng = np.random.default_rng(29)
+    for _ in range(3):
+        planner.plan_pen_plan(make_random_plan(planner, rng))
+    assert len(caps) >= 1
+    for (grid, sd, check, w), cap in caps:
+        assert _same(cap, _lowered_cap_before(grid, sd, check, w))
