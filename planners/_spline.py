@@ -4,8 +4,8 @@
 check's ~300 samples, most of it Python and layout; the check needs q', q'' and q''' on both
 sides of the breakpoints (four calls) and then reduces over the n joints, which NumPy does
 faster along rows of a (n, len(s)) array. Here the same sums as SciPy's ``_ppoly.evaluate``
-(for an in-range ``s``: interval ``x[i] <= s < x[i + 1]``, the last one closed; the local
-coefficients ``c[k]`` highest power first, ``ds = s - x[i]``)::
+(interval ``x[i] <= s < x[i + 1]``, the last one closed, the end ones beyond the ends as
+SciPy extrapolates; the local coefficients ``c[k]`` highest power first, ``ds = s - x[i]``)::
 
     q'   = (0 + c[2]) + (c[1] ds) 2 + (c[0] (ds ds)) 3
     q''  = (0 + c[1] 2) + (c[0] ds) 6
@@ -20,18 +20,18 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from planners._np import clip
+
 __all__ = ["d12_by_joint", "d3_sides_by_joint"]
 
 
 def _interval(x: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """SciPy's interval of each ``s`` (len(s),) in ``[x[0], x[-1]]`` (the last one closed)."""
-    i = np.searchsorted(x, s, side="right") - 1
-    np.minimum(i, len(x) - 2, out=i)
-    return i
+    """SciPy's interval of each ``s`` (len(s),)."""
+    return clip(np.searchsorted(x, s, side="right") - 1, 0, len(x) - 2)
 
 
 def d12_by_joint(path: CubicSpline, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``path(s, 1).T`` and ``path(s, 2).T``, each (n, len(s)), for ``s`` in the path's range."""
+    """``path(s, 1).T`` and ``path(s, 2).T``, each (n, len(s))."""
     x = path.x
     i = _interval(x, s)
     ds = s - x.take(i)

@@ -260,13 +260,14 @@ def test_filter_law_and_static_bound_same_floats(planner, make_random_plan, monk
 
 def test_spline_derivatives_by_joint_are_scipys(planner, make_random_plan):
     """planners._spline's q', q'' and one-sided q''' equal CubicSpline's (transposed) byte for
-    byte: random and breakpoint coordinates, just below each breakpoint, both ends, every piece
-    of a plan."""
+    byte: random and breakpoint coordinates, just below each breakpoint, both ends and beyond
+    them, every piece of a plan."""
     plan = planner.plan_pen_plan(make_random_plan(planner, np.random.default_rng(11)))
     rng = np.random.default_rng(0)
     for piece in plan.trajectory.pieces:
         path = piece.path
         s = np.r_[rng.uniform(path.x[0], path.x[-1], 200), path.x, np.nextafter(path.x[1:], -np.inf)]
+        s = np.r_[s, path.x[0] - 1e-3, np.nextafter(path.x[-1], np.inf), path.x[-1] + 1e-3]  # beyond the ends too
         d1, d2 = d12_by_joint(path, s)
         assert _same(d1.T.copy(), path(s, 1)) and _same(d2.T.copy(), path(s, 2))
         assert all(_same(a.T.copy(), b) for a, b in zip(d3_sides_by_joint(path, s), spline_d3_sides(path, s)))
