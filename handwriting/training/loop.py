@@ -552,6 +552,12 @@ def train(
     ------
     DatasetError, ModelError
         Bad data, a missing or incompatible checkpoint.
+
+    Notes
+    -----
+    Sets glibc's malloc thresholds for the whole process (:func:`keep_freed_memory`, from
+    ``_setup``); they stay after training: memory freed later is kept in the heap too (up to
+    1 GiB). Only speed changes, never a result.
     """
     ranks = ranks or Ranks.from_env()
     say = log or (lambda s: print(s, file=sys.stderr, flush=True))
