@@ -218,8 +218,8 @@ def test_fast_max_filters_equal_torchs_bit_for_bit():
     from handwriting.training.augment import _max3x3
 
     g = torch.Generator().manual_seed(3)
-    # 256 wide: the index offset in a window no longer fits a byte
-    shapes = [(7, 1, 40, 40), (5, 10, 36, 36), (5, 20, 14, 14), (2, 3, 6, 8), (2, 2, 4, 256)]
+    # 254 wide: the widest whose index offset in a window (up to w + 1) fits a byte; 256: it no longer does
+    shapes = [(7, 1, 40, 40), (5, 10, 36, 36), (5, 20, 14, 14), (2, 3, 6, 8), (2, 2, 4, 254), (2, 2, 4, 256)]
     for shape in shapes:
         x = torch.randint(0, 4, shape, generator=g).float() * 0.25 - 0.5
         x[0, 0, :4, :4] = 0.0
