@@ -52,6 +52,8 @@ __all__ = [
     "read_path_csv",
 ]
 
+_NEWTON_ROUNDS = 8  # TimedPiece.time_at's Newton rounds at most (then bisection on the lanes left)
+
 
 class TrajectoryLike(Protocol):
     """What the simulation and the writers need from a trajectory (duck typing)."""
@@ -128,14 +130,14 @@ class TimedPiece:
             moving = ~end
             with np.errstate(divide="ignore", invalid="ignore"):
                 prev = None
-                for rounds in range(8):  # Newton steps, clipped to [0, h]
+                for rounds in range(_NEWTON_ROUNDS):  # Newton steps, clipped to [0, h]
                     f = cubic(tau)
                     if (np.abs(f) <= tol).all():
                         break
                     nt = tau - f / (sd + tau * (sdd + half_sddd * tau))
                     nt = np.where(np.isfinite(nt) & moving, clip(nt, 0.0, h), tau)
                     # A fixed point of the step: the rounds left would change nothing, so stopping
-                    # gives the 8 rounds' floats. Bytes, not ==: a nan lane (kept as it was)
+                    # gives all the rounds' floats. Bytes, not ==: a nan lane (kept as it was)
                     # equals itself, and the test is bit for bit.
                     if nt.tobytes() == tau.tobytes():
                         break
@@ -143,7 +145,7 @@ class TimedPiece:
                         # The rounds left alternate: the next stops at its tolerance check with nt,
                         # the one after cannot (tau failed it); else an even number of them ends
                         # at nt, an odd one at tau. Stopping here gives their floats.
-                        if (7 - rounds) % 2 == 0 or (np.abs(cubic(nt)) <= tol).all():
+                        if (_NEWTON_ROUNDS - 1 - rounds) % 2 == 0 or (np.abs(cubic(nt)) <= tol).all():
                             tau = nt
                         break
                     prev, tau = tau, nt

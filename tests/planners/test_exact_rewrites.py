@@ -213,6 +213,46 @@ def test_time_at_same_floats_on_a_plans_calls(planner, make_random_plan, monkeyp
         assert _same(new(piece, dense), _time_at_before(piece, dense))
 
 
+def _cycling_piece(sddd_a: float, sdd_a: float, lane_c: bool) -> TimedPiece:
+    """A constructed jerk law (not a planner's), an interval a lane: lane A (h = 2 s) is plain
+    Newton; lane B (h = 1 s, sd = 1e-15, d = 1e-15) cycles between tau = 1 (failing the
+    tolerance, its step clipped to 0) and tau = 0 (within it: |d| <= 1e-14, its step clipped
+    to 1); lane C (``lane_c``: -tau^3 + 2 tau - 2) cycles between 1 and 0, both failing it."""
+    t, s = np.array([0.0, 2.0, 3.0, 5.0]), np.array([0.0, 1.0, 2.0, 5.0])
+    sd, sdd, sddd = np.array([1.0, 1e-15, 2.0, 0.0]), np.array([sdd_a, -1.0, 0.0]), np.array([sddd_a, 1.8, -6.0])
+    if not lane_c:
+        t, s, sd, sdd, sddd = t[:3], s[:3], np.r_[sd[:2], 0.0], sdd[:2], sddd[:2]
+    return TimedPiece(0.0, t, s, sd, sdd, None, True, sddd)  # type: ignore[arg-type]  # time_at reads no path
+
+
+@pytest.mark.parametrize(
+    ("sddd_a", "sdd_a", "d_a", "lane_c", "cycle_round", "b_at_zero"),
+    [
+        (2.4, 0.0, 0.5, False, 4, True),  # A settles, B's next is 0: odd rounds left, nt within tol
+        (2.4, 0.0, 0.5, True, 4, False),  # ... and C's next fails the tolerance: tau kept (B at 1)
+        (-0.6, -1.0, 0.9, False, 3, False),  # A stuck at its clip (h): even rounds left, nt (B at 1)
+    ],
+)
+def test_time_at_two_cycle_stop_same_floats(monkeypatch, sddd_a, sdd_a, d_a, lane_c, cycle_round, b_at_zero):
+    """time_at's stop on a two-cycle gives the floats of all the Newton rounds: both parities of
+    the rounds left, the tolerance check inside it passing (B ends at tau = 0, no bisection) or
+    failing or not taken (B ends at tau = 1, bisected) - cases no planner's data reaches."""
+    answers: list[bool] = []
+    settled = trajectory._settled
+
+    def spy(*args):
+        answers.append(settled(*args))
+        return answers[-1]
+
+    monkeypatch.setattr(trajectory, "_settled", spy)
+    piece = _cycling_piece(sddd_a, sdd_a, lane_c)
+    sq = np.array([d_a, 1.0 + 1e-15, 4.0][: 2 + lane_c])
+    out = piece.time_at(sq)
+    assert answers == [False] * (cycle_round - 1) + [True]  # the stop is taken, at that round
+    assert _same(out, _time_at_before(piece, sq))
+    assert (out[1] == 2.0) == b_at_zero
+
+
 def test_ik_newton_same_floats(planner, make_random_plan, monkeypatch):
     """The joint path (every waypoint's joints and errors) with the replaced Newton step."""
     pen_plan = make_random_plan(planner, np.random.default_rng(7))
