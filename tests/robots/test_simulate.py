@@ -453,6 +453,27 @@ def test_diverging_controller_raises():
     assert info.value.exit_code == 3 and "\n" not in str(info.value)
 
 
+def test_a_non_finite_contact_force_read_after_the_run_is_divergence(monkeypatch):
+    """The forces are read after the run (the monitor's checks during it see the state only):
+    a non-finite one at a sample no check during the run looks at, with a finite state, still
+    fails the run as divergence, at that sample's time."""
+    spec = get_robot("iiwa")
+    sim = Simulator(spec, SimSettings(controller="ideal"))
+    forces = sim._normal_forces
+
+    def with_a_nan(contacts, S):
+        force = forces(contacts, S)
+        force[7] = np.nan  # 7 % _CHECK_EVERY != 0: during the run no check was made at 7 ms
+        return force
+
+    monkeypatch.setattr(sim, "_normal_forces", with_a_nan)
+    with pytest.raises(SimulationError, match=r"diverged: the state became non-finite at t = 0\.007 s") as info:
+        sim.run(FreeMotion(spec))
+    assert info.value.exit_code == 3 and "\n" not in str(info.value)
+    monkeypatch.undo()
+    assert np.all(sim.run(FreeMotion(spec)).contact_force == 0.0)  # the same run without it passes
+
+
 def test_wrong_robot_or_broken_trajectory_raises():
     iiwa, ur5e = get_robot("iiwa"), get_robot("ur5e")
     with pytest.raises(SimulationError, match="not those of iiwa"):
