@@ -44,19 +44,22 @@ def baseline_tree(rev: str, folder: Path) -> Path:
     if Path(rev).is_dir():
         return Path(rev).resolve()
     folder.mkdir(parents=True)
-    data = subprocess.run(["git", "archive", rev], cwd=REPO, capture_output=True, check=True).stdout
+    _unpack(rev, folder)
+    return folder
+
+
+def _unpack(rev: str, folder: Path, *paths: str) -> None:
+    """``git archive rev [paths]`` unpacked into the existing ``folder``."""
+    data = subprocess.run(["git", "archive", rev, *paths], cwd=REPO, capture_output=True, check=True).stdout
     with tarfile.open(fileobj=io.BytesIO(data)) as tar:
         tar.extractall(folder, filter="data")
-    return folder
 
 
 def baseline_package(rev: str, package: str, folder: Path) -> str:
     """``rev``'s ``package/`` (``git archive``) unpacked under ``folder`` as the package
     ``{package}_baseline``, its own imports of ``package`` renamed, and ``folder`` put first on
     ``sys.path``; returns the new name (import its modules from it; the rest is this tree's)."""
-    data = subprocess.run(["git", "archive", rev, package], cwd=REPO, capture_output=True, check=True).stdout
-    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
-        tar.extractall(folder, filter="data")
+    _unpack(rev, folder, package)
     name = f"{package}_baseline"
     (folder / package).rename(folder / name)
     for f in (folder / name).glob("*.py"):
