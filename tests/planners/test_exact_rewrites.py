@@ -348,3 +348,25 @@ def test_lowered_cap_same_floats(planner, make_random_plan, monkeypatch):
     assert len(caps) >= 1
     for (grid, sd, check, w), cap in caps:
         assert _same(cap, _lowered_cap_before(grid, sd, check, w))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_lowered_cap_same_floats_on_random_checks(seed):
+    """The candidate filter against the whole (samples, grid) test on constructed checks the
+    plans rarely give: uneven grids, samples beyond the grid and clustered, zero, huge and nan
+    reaches (a nan passes nowhere), a single bad sample."""
+    rng = np.random.default_rng(seed)
+    grid = np.cumsum(rng.uniform(0.0, 1.0, 60) ** 3)
+    sd_grid = rng.uniform(0.0, 2.0, len(grid))
+    m, mixed = 40, 0
+    s = np.r_[rng.uniform(grid[0] - 1.0, grid[-1] + 1.0, m - 5), np.full(5, grid[7])]
+    sd = rng.choice([0.0, 1e-3, 0.5, 50.0, np.nan], m)
+    for n_bad in (1, 7, m):
+        stretch = np.ones(m)
+        stretch[rng.choice(m, n_bad, replace=False)] = rng.uniform(1.01, 3.0, n_bad)
+        check = retime._Check(0.0, 0.0, 0.0, False, s, sd, stretch)
+        for w in (0.0, 0.02, 0.5):
+            cap = retime._lowered_cap(grid, sd_grid, check, w)
+            assert _same(cap, _lowered_cap_before(grid, sd_grid, check, w))
+            mixed += bool(np.isfinite(cap).any() and np.isinf(cap).any())
+    assert mixed >= 3  # cases that lower the cap at some grid points, not at all
