@@ -426,10 +426,8 @@ def build_scene(
     holder : PenHolder, optional
         Mount the nib on a spring-loaded holder (the simulation plant); default a rigid pen.
     contact_geometry_only : bool
-        Keep only the pen tip's and the paper's collision geometry: the arm's and pen's
-        primitives and the table's slab, which are filtered from everything, and all visual
-        geometry are removed (the simulation plant: its contact query then poses two shapes;
-        the same contacts).
+        Keep no geometry but the tip's and the paper's collision shapes (the simulation
+        plant; the same contacts: see the module notes).
 
     Returns
     -------
