@@ -30,7 +30,7 @@ from handwriting.errors import (
 )
 from handwriting.image_settings import DEFAULT_SETTINGS, ImageSource, PreprocessSettings
 
-__all__ = ["Decoded", "decode", "to_grey", "read_image"]
+__all__ = ["Decoded", "block_mean", "decode", "to_grey", "read_image"]
 
 _JPEG_FORMATS = ("JPEG", "MPO")
 
@@ -354,7 +354,7 @@ def _pairwise_sum(parts: list[np.ndarray]) -> np.ndarray:
     return out
 
 
-def _block_mean(a: np.ndarray, k: int) -> np.ndarray:
+def block_mean(a: np.ndarray, k: int) -> np.ndarray:
     """Means of the k x k blocks of float32 ``a`` (h and w multiples of k): bit for bit
     ``a.reshape(h / k, k, w / k, k).mean(axis=(1, 3))`` as NumPy computes it for at least 2 x 2
     blocks (each block row summed in NumPy's pairwise order, the k row sums added in turn, the
@@ -407,7 +407,7 @@ def _ink_window(
             g = 1.0 - a
     lo, hi = _block_min_max(g, f)
     if hh // f >= 2 and ww // f >= 2:
-        level = _median(_block_mean(g, f).ravel())
+        level = _median(block_mean(g, f).ravel())
     else:  # a single row or column of blocks: NumPy sums those in another order
         level = float(np.median(g.reshape(hh // f, f, ww // f, f).mean(axis=(1, 3))))
     dev = np.maximum(level - lo, hi - level)

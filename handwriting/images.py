@@ -49,7 +49,7 @@ import numpy as np
 
 from handwriting.affine import invert_affine, map_points
 from handwriting.errors import BlankImageError
-from handwriting.image_files import _block_mean, decode, read_image, to_grey
+from handwriting.image_files import block_mean, decode, read_image, to_grey
 from handwriting.image_settings import (
     DEFAULT_SETTINGS,
     DIGIT_HEIGHT_PX,
@@ -60,9 +60,9 @@ from handwriting.image_settings import (
 )
 from handwriting.ink import (
     Ink,
-    _box,
     find_ink,
     ink_mask,
+    mask_box,
     medial_axis_points,
     medial_ridge,
     stroke_width,
@@ -136,7 +136,7 @@ def _restroke(canvas_mask: np.ndarray, radius: float, k: int) -> np.ndarray:
     """
     C = canvas_mask.shape[0]
     # the ink's box and 2 px of paper around it (the 5 x 5 mask's longest step)
-    x0, y0, x1, y1 = _box(canvas_mask)
+    x0, y0, x1, y1 = mask_box(canvas_mask)
     x0, y0, x1, y1 = max(0, x0 - 2), max(0, y0 - 2), min(C, x1 + 2), min(C, y1 + 2)
     dt = cv2.distanceTransform(canvas_mask[y0:y1, x0:x1].view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
     ridge, _ = medial_ridge(dt)
@@ -145,7 +145,7 @@ def _restroke(canvas_mask: np.ndarray, radius: float, k: int) -> np.ndarray:
     # ridge's box and as far around it as the pen reaches (further on, the chamfer distance,
     # at least the larger of |dx| and |dy|, exceeds the pen), in whole k x k blocks.
     reach = radius + _RIDGE_OFFSET
-    rx0, ry0, rx1, ry1 = _box(ridge)
+    rx0, ry0, rx1, ry1 = mask_box(ridge)
     ridge = ridge[ry0:ry1, rx0:rx1]
     rx0, ry0, rx1, ry1 = x0 + rx0, y0 + ry0, x0 + rx1, y0 + ry1  # on the canvas
     m = int(np.ceil(reach)) + 1
@@ -156,7 +156,7 @@ def _restroke(canvas_mask: np.ndarray, radius: float, k: int) -> np.ndarray:
     near[ry0 - by0 : ry1 - by0, rx0 - bx0 : rx1 - bx0] = ~ridge
     dist = cv2.distanceTransform(near, cv2.DIST_L2, cv2.DIST_MASK_5)
     out = np.zeros((C // k, C // k), dtype=np.float32)
-    out[by0 // k : by1 // k, bx0 // k : bx1 // k] = _block_mean(np.clip(reach - dist, 0.0, 1.0), k)
+    out[by0 // k : by1 // k, bx0 // k : bx1 // k] = block_mean(np.clip(reach - dist, 0.0, 1.0), k)
     return out
 
 
@@ -198,7 +198,7 @@ def render(
     cx, cy = 0.5 * (px0 + px1), 0.5 * (py0 + py1)
     k = s.supersample
     if s.stroke_width_px is None:
-        out = _block_mean(np.clip(_canvas(ink, s, scale, cx, cy, thin_guard=False), 0.0, 1.0), k)
+        out = block_mean(np.clip(_canvas(ink, s, scale, cx, cy, thin_guard=False), 0.0, 1.0), k)
     else:
         warped = _canvas(ink, s, scale, cx, cy, thin_guard=True)
         cmask = warped > ink.threshold / ink.level

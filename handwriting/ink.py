@@ -20,7 +20,7 @@ from handwriting.errors import BlankImageError
 from handwriting.image_files import _median, decode, to_grey
 from handwriting.image_settings import DEFAULT_SETTINGS, ImageSource, Polarity, PreprocessSettings
 
-__all__ = ["Ink", "find_ink", "ink_mask", "medial_ridge", "stroke_width", "medial_axis_points"]
+__all__ = ["Ink", "find_ink", "ink_mask", "mask_box", "medial_ridge", "stroke_width", "medial_axis_points"]
 
 _SQUARE3 = np.ones((3, 3), np.uint8)  # the 3 x 3 structuring element (dilations)
 
@@ -61,7 +61,7 @@ class Ink:
         out = Ink(self.ink, self.level, self.threshold, self.labels, keep_lut, self.polarity, region=region)
         h, w = self.labels.shape
         keep = out.keep(0, h, 0, w)
-        x0, y0, x1, y1 = _box(keep)
+        x0, y0, x1, y1 = mask_box(keep)
         out.bbox = (x0, y0, x1, y1)
         out.area = int(np.count_nonzero(keep[y0:y1, x0:x1]))
         out.width, (rx0, ry0, rx1, ry1) = _medial(keep[y0:y1, x0:x1])
@@ -75,7 +75,7 @@ def _at_most_one(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _box(mask: np.ndarray) -> tuple[int, int, int, int]:
+def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
     """(x0, y0, x1, y1), exclusive ends, of the True pixels of a bool (h, w) array (at least one)."""
     x, y, bw, bh = cv2.boundingRect(mask.view(np.uint8))
     if bw == 0:
@@ -243,7 +243,7 @@ def _mask_ridge(mask: np.ndarray) -> tuple[np.ndarray, float]:
 def _medial(mask: np.ndarray) -> tuple[float, tuple[float, float, float, float]]:
     """Stroke width and the box (x0, y0, x1, y1) of the medial axis' pixel centres of ``mask``."""
     ridge, med = _mask_ridge(mask)
-    x0, y0, x1, y1 = _box(ridge)
+    x0, y0, x1, y1 = mask_box(ridge)
     box = (x0 + 0.5, y0 + 0.5, x1 - 0.5, y1 - 0.5)
     return _width_from_dt(med), box
 
@@ -302,7 +302,7 @@ def find_ink(g: np.ndarray, s: PreprocessSettings, name: str) -> Ink:
         raise BlankImageError(f"image {name} holds no ink")
     areas = np.bincount(labels[mask.view(bool)], minlength=n)[1:]  # the ink's labels only: 5x faster, same counts
     biggest = 1 + int(np.argmax(areas))
-    bx0, by0, bx1, by1 = _box(labels == biggest)
+    bx0, by0, bx1, by1 = mask_box(labels == biggest)
     bw, bh = bx1 - bx0, by1 - by0
     if max(bw, bh) < max(3.0, 0.02 * max(h, w)):
         raise BlankImageError(f"image {name} holds only specks of ink (largest {bw} x {bh} px of {w} x {h}), no digit")

@@ -31,8 +31,7 @@ report.json, beyond CONTRACT.md's keys:
   ``measure`` (tracking figures, the whole run's and each digit's) and ``write`` (the CSV and
   JSON files; drawing.png too with ``--no-sim``); ``total`` is the whole run's wall time.
 * ``digits``: one entry per digit, in reading order (top line first, each line left to right):
-  ``index``, ``line`` (0 = the top line of writing), ``label`` (only when the model can
-  classify), ``box_px`` (its ink in the image, x0 y0 x1 y1), ``path_box_px`` (its predicted path
+  ``index``, ``line`` (0 = the top line of writing), ``box_px`` (its ink in the image, x0 y0 x1 y1), ``path_box_px`` (its predicted path
   in the image), ``strokes`` (``count``, ``indices`` into the plan's strokes, ``waypoints``),
   ``paper_box_mm`` (its planned path on the paper, u right / v up from the area's centre),
   ``height_mm``, and ``tracking`` (``tip_rms_mm``, ``tip_max_mm``, ``ink_dtw_mm``) and ``pen``
@@ -191,11 +190,6 @@ class Pipeline:
         if self.recorder is None:
             self.recorder = Recorder(self.spec)
         return record_html(self.spec, result, path, recorder=self.recorder)
-
-    def labels(self, inputs: np.ndarray) -> list[int] | None:
-        """The digits' classes when the model can tell them (a ``classify`` method), else None."""
-        classify = getattr(self.model, "classify", None)
-        return [int(x) for x in classify(inputs)] if callable(classify) else None
 
 
 def _single_threaded() -> None:

@@ -30,7 +30,7 @@ def finite_or_none(x: Any) -> Any:
 
 
 def _digit_layout(i: int, read: Read, predicted: Predicted, planned: Planned, area: WritingArea) -> dict[str, Any]:
-    """Digit ``i``'s entry without its measures: its line, label, ink and path boxes (image px),
+    """Digit ``i``'s entry without its measures: its line, ink and path boxes (image px),
     strokes, planned box on the paper (mm, u right / v up from the area's centre), height (mm)."""
     pen_plan = planned.pen_plan
     lines = getattr(read.digits, "lines", None)  # segment.Digits: the line of writing of each digit
@@ -39,8 +39,6 @@ def _digit_layout(i: int, read: Read, predicted: Predicted, planned: Planned, ar
     pts = np.concatenate([pen_plan.stroke_points(j) for j in sids])
     uv = area.paper_coordinates(pts) * 1e3
     entry: dict[str, Any] = {"index": i, "line": int(lines[i]) if lines is not None else 0}
-    if predicted.labels is not None:
-        entry["label"] = predicted.labels[i]
     entry.update(
         {
             "box_px": [float(v) for v in d.ink_bbox],
@@ -157,8 +155,7 @@ def summary(r: dict[str, Any], out_dir: Path, files: list[Path]) -> str:
     tr = r["trajectory"]
     digits = r.get("digits") or []
     n = len(digits)
-    labels = [str(d["label"]) for d in digits if d.get("label") is not None]
-    what = f"{n} digit{'s' if n != 1 else ''}" + (f" ({''.join(labels)})" if len(labels) == n and n else "")
+    what = f"{n} digit{'s' if n != 1 else ''}"
     lines = [
         f"{r['robot']}: wrote {what}, {r['digit_height_mm']:.1f} mm tall, in {tr['duration_s']:.2f} s of motion; "
         f"limits used: velocity {tr['max_velocity_ratio']:.3f}, acceleration {tr['max_acceleration_ratio']:.3f}",

@@ -143,13 +143,13 @@ def _find_objects(labels: np.ndarray) -> list[tuple[slice, slice] | None]:
     return [(slice(r0 + y0, r0 + y1 + 1), slice(c0 + x0, c0 + x1 + 1)) if y1 >= 0 else None for y0, y1, x0, x1 in boxes]
 
 
-def _column_groups(ink: Ink, min_overlap: float) -> list[np.ndarray]:
+def _column_groups(ink: Ink, objects: list[tuple[slice, slice] | None], min_overlap: float) -> list[np.ndarray]:
     """The kept ink components grouped by their column ranges, left to right.
 
     Components whose column ranges overlap by at least ``min_overlap`` of the narrower range
-    belong to one group. Returns one component look-up table (bool (n,)) per group.
+    belong to one group; ``objects`` are the boxes of ``ink.labels`` (:func:`_find_objects`).
+    Returns one component look-up table (bool (n,)) per group.
     """
-    objects = _find_objects(ink.labels)
     n = len(objects) + 1
     kept = _lut(ink)
     kept[0] = False
@@ -359,14 +359,23 @@ def _not_a_digit(p: Ink, ns: NumberSettings, grey: np.ndarray, paper: Callable[[
     return None
 
 
-def _find_digits(ink: Ink, grey: np.ndarray, ns: NumberSettings, name: str, max_digits: int, scale: float) -> list[Ink]:
+def _find_digits(
+    ink: Ink,
+    objects: list[tuple[slice, slice] | None],
+    grey: np.ndarray,
+    ns: NumberSettings,
+    name: str,
+    max_digits: int,
+    scale: float,
+) -> list[Ink]:
     """The digits of the ink (found on the work image ``grey``), left to right (see
-    :func:`preprocess_digits`); ``scale``: input image pixels per work pixel (for messages)."""
+    :func:`preprocess_digits`); ``objects``: the boxes of ``ink.labels``; ``scale``: input
+    image pixels per work pixel (for messages)."""
 
     def where(p: Ink) -> str:
         return f"the ink at x = {p.bbox[0] * scale:.0f}-{p.bbox[2] * scale:.0f} px"
 
-    luts = _column_groups(ink, ns.min_overlap)
+    luts = _column_groups(ink, objects, ns.min_overlap)
     if len(luts) > max_digits:
         raise NoDigitsError(
             f"image {name} holds {len(luts)} separate pieces of ink, more than a number of {max_digits} digits"
@@ -408,7 +417,9 @@ def _find_digits(ink: Ink, grey: np.ndarray, ns: NumberSettings, name: str, max_
     return out
 
 
-def _row_lines(ink: Ink, ns: NumberSettings, max_pieces: int) -> list[np.ndarray]:
+def _row_lines(
+    ink: Ink, objects: list[tuple[slice, slice] | None], ns: NumberSettings, max_pieces: int
+) -> list[np.ndarray]:
     """The kept ink components grouped into lines of writing, top to bottom.
 
     The digit-sized components (at least ``fragment_height`` of the tallest's height) whose row
@@ -416,9 +427,9 @@ def _row_lines(ink: Ink, ns: NumberSettings, max_pieces: int) -> list[np.ndarray
     a horizontal band of paper at least ``line_gap`` of the taller line's height. Smaller components (a 5's bar, a dot, a dash) join the line
     whose rows are nearest to their middle. Returns one component look-up table (bool (n,))
     per line; a single line when the writing has no band of paper across it, or when there are
-    more than ``max_pieces`` digit-sized pieces (noise: judged as a whole).
+    more than ``max_pieces`` digit-sized pieces (noise: judged as a whole). ``objects``: the
+    boxes of ``ink.labels`` (:func:`_find_objects`).
     """
-    objects = _find_objects(ink.labels)
     n = len(objects) + 1
     kept = _lut(ink)
     kept[0] = False
@@ -523,10 +534,11 @@ def preprocess_digits(
     scale = float(np.sqrt(abs(np.linalg.det(work_to_input[:2, :2]))))
     found: list[Ink] = []
     lines: list[int] = []
-    row_luts = _row_lines(ink, ns, 2 * max_digits)
+    objects = _find_objects(ink.labels)  # the lines' inks share these labels
+    row_luts = _row_lines(ink, objects, ns, 2 * max_digits)
     for k, lut in enumerate(row_luts):
         line_ink = ink if len(row_luts) == 1 else ink.select(lut)
-        got = _find_digits(line_ink, grey, ns, dec.name, max_digits, scale)
+        got = _find_digits(line_ink, objects, grey, ns, dec.name, max_digits, scale)
         found += got
         lines += [k] * len(got)
         if len(found) > max_digits:

@@ -194,8 +194,6 @@ class Ready(Protocol):
 
     def trace(self, digits: list[Any], style: str | None = None, refine: bool = True) -> Traced: ...
 
-    def labels(self, inputs: np.ndarray) -> list[int] | None: ...
-
     def record(self, result: Any, path: Path) -> Any: ...
 
 
@@ -228,11 +226,9 @@ class Read:
 
 @dataclass(frozen=True)
 class Predicted:
-    """The traced digits (DMPs, paths in image px) and their classes (None: the model has no
-    classifier)."""
+    """The traced digits (DMPs, paths in image px)."""
 
     traced: Traced
-    labels: list[int] | None
 
     @property
     def paths(self) -> list[np.ndarray]:
@@ -368,14 +364,13 @@ def predict(job: Job, ready: Ready, read: Read, clock: StageClock) -> Predicted:
         cfg.style,
         cfg.refine,
     )
-    labels = ready.labels(read.inputs)
     if not cfg.force:
         from handwriting.refuse import check_digits
 
         boxes = [d.ink_bbox for d in read.digits]
         # the network's own paths (network px), before refinement
         clock.quietly("predict", check_digits, read.inputs, traced.predicted_net, boxes, repr(str(job.image)))
-    return Predicted(traced, labels)
+    return Predicted(traced)
 
 
 def plan(job: Job, planner: Planner, predicted: Predicted, clock: StageClock) -> Planned:

@@ -53,7 +53,7 @@ def test_block_mean_min_max_are_numpys(rng, k):
         a[rng.random(a.shape) < 0.3] = 0
         blocks = a.reshape(rows, k, cols, k)
         ref = blocks.mean(axis=(1, 3))
-        out = F._block_mean(a, k)
+        out = F.block_mean(a, k)
         assert out.dtype == ref.dtype
         np.testing.assert_array_equal(out, ref)
         lo, hi = F._block_min_max(a, k)
