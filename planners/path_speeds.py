@@ -22,6 +22,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from planners import _accel
 from planners.errors import LimitsError
 
 __all__ = [
@@ -226,7 +227,12 @@ def _static_bound(r: np.ndarray, w: np.ndarray, h2: np.ndarray) -> np.ndarray:
 
 
 def _controllable(r: np.ndarray, w: np.ndarray, x_max: np.ndarray, h2: np.ndarray) -> np.ndarray:
-    """Upper ends ``K`` (N,) of the controllable sets ``[0, K_i]`` (``K_{N-1} = 0``: at rest)."""
+    """Upper ends ``K`` (N,) of the controllable sets ``[0, K_i]`` (``K_{N-1} = 0``: at rest).
+    Compiled (``planners._cscan.controllable``: the same floats) where it was built."""
+    if _accel.cscan is not None:
+        K_out = np.empty(len(x_max))
+        _accel.cscan.controllable(r, w, x_max, h2, K_out)
+        return K_out
     k = 1.0 / h2[:, None] - w  # lower line -r - w x <= (K - x) / h2  <=>  k x <= K / h2 + r
     with np.errstate(divide="ignore", invalid="ignore"):
         ok = np.isfinite(r) & (k > 0.0)
@@ -248,7 +254,12 @@ def _controllable(r: np.ndarray, w: np.ndarray, x_max: np.ndarray, h2: np.ndarra
 
 def _forward(r: np.ndarray, w: np.ndarray, K: np.ndarray, h2: np.ndarray) -> np.ndarray:
     """The greedy forward pass from rest: the largest ``u`` under every upper line
-    ``r - w x`` that keeps ``x_{i+1}`` in ``[0, K_{i+1}]``; returns ``x`` (N,)."""
+    ``r - w x`` that keeps ``x_{i+1}`` in ``[0, K_{i+1}]``; returns ``x`` (N,). Compiled
+    (``planners._cscan.forward``: the same floats) where it was built."""
+    if _accel.cscan is not None:
+        x_out = np.empty(len(K))
+        _accel.cscan.forward(r, w, K, h2, x_out)
+        return x_out
     rl = r.tolist()
     wl = w.tolist()
     Kl = K.tolist()
