@@ -71,6 +71,7 @@ __all__ = [
     "load_traces",
     "Traces",
     "evaluate_real",
+    "evaluate_real_traced",
     "draw_examples",
     "format_table",
     "results_json",
@@ -375,6 +376,23 @@ def evaluate_real(
     style = set_style(model, real=True) if style is None else style
     a, b = _real_paths(model, traces, mode, style, n_points)
     return evaluate_predictions(name, a, b, traces.labels, style=style, mode=mode, refined=mode == "trace")
+
+
+def evaluate_real_traced(
+    model: HandwritingModel, path: Path | str, *, n_points: int = 301, style: str | None = None
+) -> dict[str, SetResult]:
+    """:func:`evaluate_real` of the modes ``trace`` and ``trace-norefine`` (in that order) from
+    one pass of the product: refinement starts from the network's paths, which are the
+    ``trace-norefine`` row (the same floats as its own pass, at half the cost)."""
+    traces = load_traces(path)
+    style = set_style(model, real=True) if style is None else style
+    before, after, truth = _real_trace_paths(model, traces, style, n_points)
+    return {
+        real_set_name(mode): evaluate_predictions(
+            real_set_name(mode), pred, truth, traces.labels, style=style, mode=mode, refined=mode == "trace"
+        )
+        for mode, pred in (("trace", after), ("trace-norefine", before))
+    }
 
 
 def _traced_real(model: Any, traces: Traces, style: str | None, refine: bool) -> list[Any]:

@@ -25,6 +25,7 @@ from handwriting.evaluate import (
     draw_examples,
     evaluate_model,
     evaluate_real,
+    evaluate_real_traced,
     format_table,
     real_set_name,
     results_json,
@@ -173,9 +174,14 @@ def _measure(args: Any, model: HandwritingModel, modes: list[str]) -> dict[str, 
             )
             bar.update(1)
         if args.real is not None:
+            pair = {"trace", "trace-norefine"} <= set(modes)  # both rows from one pass of the product
             for mode in modes:
                 bar.set_postfix(real_set_name(mode))
-                results[real_set_name(mode)] = evaluate_real(model, args.real, mode=mode, style=args.style)
+                if pair and mode in ("trace", "trace-norefine"):
+                    if real_set_name(mode) not in results:
+                        results.update(evaluate_real_traced(model, args.real, style=args.style))
+                else:
+                    results[real_set_name(mode)] = evaluate_real(model, args.real, mode=mode, style=args.style)
                 bar.update(1)
     return results
 

@@ -393,6 +393,12 @@ def test_real_trace_rows_go_through_handwriting_trace(tmp_path, rng):
     assert res["trace"].values == pytest.approx(ev.paper_measure(np.stack(direct), np.stack(truth)), abs=1e-6)
     d = ev.results_json({"x": res["trace"]})["x"]
     assert d["refined"] is True and d["mode"] == "trace"
+    # the CLI's default pair from one pass of the product: the same rows as two passes
+    both = ev.evaluate_real_traced(model, path)
+    assert list(both) == ["handtraced-trace", "handtraced-trace-norefine"]
+    for mode, row in zip(("trace", "trace-norefine"), both.values()):
+        assert np.array_equal(row.values, res[mode].values) and row.mode == mode
+        assert ev.results_json({"x": row}) == ev.results_json({"x": res[mode]})
 
 
 def test_worst_real_figure(tmp_path, rng):
