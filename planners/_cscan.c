@@ -11,6 +11,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <string.h>
 
 /* One float64 buffer of `obj`, C-contiguous (writable when asked); its element count in *n. */
 static int get_doubles(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t *n, const char *name) {
@@ -149,17 +150,236 @@ static PyObject *forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
+/* NumPy's clip(x, lo, hi) with an array hi (and a scalar lo): NaN x, lo or hi gives NaN, and
+ * of two equal floats (0.0 and -0.0) the bound is kept. */
+static double clip_array(double x, double lo, double hi) {
+    double y = isnan(x) ? x : (x > lo ? x : lo);
+    return isnan(y) ? y : (y < hi ? y : hi);
+}
+
+/* NumPy's clip(x, lo, hi) with scalar lo and hi (its scalar path): of two equal floats x is kept. */
+static double clip_scalars(double x, double lo, double hi) {
+    double y = (x < lo || isnan(lo)) ? lo : x;
+    return (y > hi || isnan(hi)) ? hi : y;
+}
+
+/* NumPy's less_equal for floats (nan after everything): searchsorted's side="right" order. */
+static int less_equal(double a, double b) { return !(b < a || (isnan(a) && !isnan(b))); }
+
+/* np.searchsorted(s, keys, side="right"), key by key, NumPy's own search (numpy/_core/src/npysort/
+ * binsearch.cpp): its bounds carried from the key before, so unsorted or nan-holding s give its
+ * indices too. */
+typedef struct {
+    Py_ssize_t lo, hi;
+    double last;
+} Search;
+
+static Py_ssize_t search_right(Search *S, const double *s, Py_ssize_t N, double key) {
+    if (less_equal(S->last, key)) {
+        S->hi = N;
+    } else {
+        S->lo = 0;
+        S->hi = S->hi < N ? S->hi + 1 : N;
+    }
+    S->last = key;
+    while (S->lo < S->hi) {
+        Py_ssize_t mid = S->lo + ((S->hi - S->lo) >> 1);
+        if (less_equal(s[mid], key)) {
+            S->lo = mid + 1;
+        } else {
+            S->hi = mid;
+        }
+    }
+    return S->lo;
+}
+
+/* The lanes of TimedPiece.time_at: interval k, offset d, tolerance, and the law's coefficients. */
+typedef struct {
+    const double *sd, *sdd, *sddd;
+    const Py_ssize_t *k;
+    const double *d, *tol;
+} Lanes;
+
+static double cubic(const Lanes *L, Py_ssize_t l, double x) {
+    Py_ssize_t k = L->k[l];
+    return x * (L->sd[k] + x * (0.5 * L->sdd[k] + x * L->sddd[k] / 6.0)) - L->d[l];
+}
+
+static int all_within(const Lanes *L, const double *x, Py_ssize_t M) {
+    for (Py_ssize_t l = 0; l < M; l++) {
+        if (!(fabs(cubic(L, l, x[l])) <= L->tol[l])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int same_bits(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
+
+/* One Newton round (time_at's loop body): nt from tau; returns 1 when nt equals tau bit for bit. */
+static int newton_round(const Lanes *L, const char *moving, const double *h, const double *tau, double *nt,
+                        Py_ssize_t M) {
+    int same = 1;
+    for (Py_ssize_t l = 0; l < M; l++) {
+        Py_ssize_t k = L->k[l];
+        double x = tau[l];
+        double f = cubic(L, l, x);
+        double v = x - f / (L->sd[k] + x * (L->sdd[k] + 0.5 * L->sddd[k] * x));
+        v = (isfinite(v) && moving[l]) ? clip_array(v, 0.0, h[l]) : x;
+        nt[l] = v;
+        same &= same_bits(v, x);
+    }
+    return same;
+}
+
+/* time_at's Newton rounds with their global stops; returns the buffer (of b0, b1, b2) holding tau. */
+static double *newton(const Lanes *L, const char *moving, const double *h, double *b0, double *b1, double *b2,
+                      Py_ssize_t M, int rounds_max) {
+    double *tau = b0, *nt = b1, *prev = NULL, *spare = b2;
+    for (int rounds = 0; rounds < rounds_max; rounds++) {
+        if (all_within(L, tau, M) || newton_round(L, moving, h, tau, nt, M)) {
+            break;
+        }
+        if (prev != NULL) {
+            int settled = 1;
+            for (Py_ssize_t l = 0; l < M && settled; l++) {
+                settled = same_bits(nt[l], tau[l]) || same_bits(nt[l], prev[l]);
+            }
+            if (settled) {
+                if ((rounds_max - 1 - rounds) % 2 == 0 || all_within(L, nt, M)) {
+                    tau = nt;
+                }
+                break;
+            }
+        }
+        double *old = prev == NULL ? spare : prev;
+        prev = tau;
+        tau = nt;
+        nt = old;
+    }
+    return tau;
+}
+
+/* time_at's bisection on the lanes Newton left (moving, cubic(tau) beyond tol): into tau. */
+static void bisect(const Lanes *L, const char *moving, const double *h, double *tau, Py_ssize_t M,
+                   Py_ssize_t *left, double *lo, double *hi, double *f) {
+    Py_ssize_t n = 0;
+    for (Py_ssize_t l = 0; l < M; l++) {
+        if (fabs(cubic(L, l, tau[l])) > L->tol[l] && moving[l]) {
+            left[n++] = l;
+        }
+    }
+    if (n == 0) {
+        return;
+    }
+    for (Py_ssize_t j = 0; j < n; j++) {
+        lo[j] = 0.0;
+        hi[j] = h[left[j]];
+        tau[left[j]] = 0.5 * (lo[j] + hi[j]);
+    }
+    for (int it = 0; it < 48; it++) {
+        int ok = 1;
+        for (Py_ssize_t j = 0; j < n; j++) {
+            f[j] = cubic(L, left[j], tau[left[j]]);
+            ok &= fabs(f[j]) <= L->tol[left[j]];
+        }
+        if (ok) {
+            break;
+        }
+        for (Py_ssize_t j = 0; j < n; j++) {
+            double mid = tau[left[j]];
+            if (f[j] < 0) {
+                lo[j] = mid;
+            } else {
+                hi[j] = mid;
+            }
+            tau[left[j]] = 0.5 * (lo[j] + hi[j]);
+        }
+    }
+}
+
+/* planners.trajectory.TimedPiece.time_at (a law with a jerk): time_at(s, t, sd, sdd, sddd, s_query,
+ * out, rounds). s, t, sd (N,), sdd, sddd (N-1,), N >= 2; s_query and out (M,). */
+static PyObject *time_at(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    static const char *const names[] = {"s", "t", "sd", "sdd", "sddd", "s_query", "out"};
+    Py_buffer v[7];
+    Py_ssize_t n[7];
+    if (check_args(nargs, 8, "time_at") < 0) {
+        return NULL;
+    }
+    long rounds = PyLong_AsLong(args[7]);
+    if ((rounds == -1 && PyErr_Occurred()) || get_all(args, v, n, 7, 6, names) < 0) {
+        return NULL;
+    }
+    int rounds_max = rounds < 0 ? 0 : (rounds > 1000 ? 1000 : (int)rounds);
+    Py_ssize_t N = n[0], M = n[5];
+    if (N < 2 || n[1] != N || n[2] != N || n[3] != N - 1 || n[4] != N - 1 || n[6] != M) {
+        PyErr_SetString(PyExc_ValueError, "time_at: s, t, sd (N,), sdd, sddd (N-1,) with N >= 2, out like s_query");
+        release_all(v, 7);
+        return NULL;
+    }
+    const double *s = v[0].buf, *t = v[1].buf, *sq_in = v[5].buf;
+    double *out = v[6].buf;
+    /* 8 doubles and an index a lane: d, tol, h, three Newton buffers, lo, hi (f in out) */
+    char *mem = PyMem_Malloc((size_t)(M > 0 ? M : 1) * (8 * sizeof(double) + 2 * sizeof(Py_ssize_t) + 1));
+    if (mem == NULL) {
+        release_all(v, 7);
+        return PyErr_NoMemory();
+    }
+    double *d = (double *)mem, *tol = d + M, *h = tol + M, *b0 = h + M, *b1 = b0 + M, *b2 = b1 + M;
+    double *lo = b2 + M, *hi = lo + M;
+    Py_ssize_t *k = (Py_ssize_t *)(hi + M), *left = k + M;
+    char *moving = (char *)(left + M);
+    Lanes L = {v[2].buf, v[3].buf, v[4].buf, k, d, tol};
+    Search S = {0, N, M > 0 ? clip_scalars(sq_in[0], s[0], s[N - 1]) : 0.0};
+    for (Py_ssize_t l = 0; l < M; l++) {
+        double q = clip_scalars(sq_in[l], s[0], s[N - 1]);
+        Py_ssize_t i = search_right(&S, s, N, q) - 1;
+        i = i < 0 ? 0 : (i > N - 2 ? N - 2 : i);
+        k[l] = i;
+        d[l] = q - s[i];
+        h[l] = t[i + 1] - t[i];
+        double sdi = L.sd[i], a = L.sdd[i];
+        double r = sdi * sdi + 2.0 * a * d[l];
+        double den = sdi + sqrt(r < 0.0 ? 0.0 : r); /* np.maximum(r, 0): nan stays */
+        double tau = clip_array(den > 0 ? 2.0 * d[l] / den : 0.5 * h[l], 0.0, h[l]);
+        tol[l] = 1e-14 * (fabs(s[i + 1] - s[i]) + 1e-300);
+        int end = q >= s[N - 1];
+        if (end) {
+            tau = h[l];
+        }
+        if (d[l] <= 0.0) {
+            tau = 0.0;
+        }
+        moving[l] = !(end || d[l] <= 0.0);
+        b0[l] = tau;
+    }
+    double *tau = newton(&L, moving, h, b0, b1, b2, M, rounds_max);
+    bisect(&L, moving, h, tau, M, left, lo, hi, out);
+    for (Py_ssize_t l = 0; l < M; l++) {
+        out[l] = t[k[l]] + (d[l] > 0.0 ? tau[l] : 0.0);
+    }
+    PyMem_Free(mem);
+    release_all(v, 7);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"controllable", (PyCFunction)(void (*)(void))controllable, METH_FASTCALL,
      "controllable(r, w, x_max, h2, K_out): planners.path_speeds._controllable into K_out (N,)."},
     {"forward", (PyCFunction)(void (*)(void))forward, METH_FASTCALL,
      "forward(r, w, K, h2, x_out): planners.path_speeds._forward into x_out (N,)."},
+    {"time_at", (PyCFunction)(void (*)(void))time_at, METH_FASTCALL,
+     "time_at(s, t, sd, sdd, sddd, s_query, out, rounds): planners.trajectory.TimedPiece.time_at into out."},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_cscan", "The planners' sequential scalar loops in C (see planners/_accel.py).", -1,
-    methods,
+    PyModuleDef_HEAD_INIT,
+    .m_name = "_cscan",
+    .m_doc = "The planners' sequential scalar loops in C (see planners/_accel.py).",
+    .m_size = -1,
+    .m_methods = methods,
 };
 
 PyMODINIT_FUNC PyInit__cscan(void) { return PyModule_Create(&module); }

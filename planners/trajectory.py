@@ -34,6 +34,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from common.files import atomic_write_text
+from planners import _accel
 from planners._np import clip
 from planners.errors import SampleRateError, TrajectoryFileError
 from robots.registry import RobotSpec
@@ -105,7 +106,13 @@ class TimedPiece:
         return float(self.t[-1])
 
     def time_at(self, s_query: np.ndarray) -> np.ndarray:
-        """Local times (M,) at which the piece reaches path coordinates ``s_query`` (M,)."""
+        """Local times (M,) at which the piece reaches path coordinates ``s_query`` (M,). With a
+        jerk, compiled where it was built (``planners._cscan.time_at``: the same rounds, the same floats)."""
+        if self.sddd is not None and _accel.cscan is not None:
+            sq = np.ascontiguousarray(s_query, float)
+            out = np.empty(sq.shape)
+            _accel.cscan.time_at(self.s, self.t, self.sd, self.sdd, self.sddd, sq, out, _NEWTON_ROUNDS)
+            return out
         sq = clip(np.asarray(s_query, float), self.s[0], self.s[-1])
         i = clip(np.searchsorted(self.s, sq, side="right") - 1, 0, len(self.sdd) - 1)
         d = sq - self.s[i]

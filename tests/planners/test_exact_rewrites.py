@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from planners import path_speeds, retime, trajectory
+from planners import _accel, path_speeds, retime, trajectory
 from planners._np import clip, solve1
 from planners._spline import d3_sides_by_joint, d12_by_joint
 from planners.ik import JointPathSolver
@@ -236,7 +236,9 @@ def _cycling_piece(sddd_a: float, sdd_a: float, lane_c: bool) -> TimedPiece:
 def test_time_at_two_cycle_stop_same_floats(monkeypatch, sddd_a, sdd_a, d_a, lane_c, cycle_round, b_at_zero):
     """time_at's stop on a two-cycle gives the floats of all the Newton rounds: both parities of
     the rounds left, the tolerance check inside it passing (B ends at tau = 0, no bisection) or
-    failing or not taken (B ends at tau = 1, bisected) - cases no planner's data reaches."""
+    failing or not taken (B ends at tau = 1, bisected) - cases no planner's data reaches. The
+    Python path's (tests/planners/test_cscan.py compares the compiled one with it)."""
+    monkeypatch.setattr(_accel, "cscan", None)
     answers: list[bool] = []
     settled = trajectory._settled
 

@@ -1,0 +1,217 @@
+"""planners._cscan (the optional C kernels) gives the Python code's floats, bit for bit.
+
+The Python functions are the reference: each test runs a kernel's call through the compiled
+module and through the Python code (``planners._accel.cscan`` set to None) and compares the
+bytes - on every call of real plans (all robots, several digits) and on constructed inputs no
+plan reaches (nan and inf lanes, queries at and beyond the ends, two-point pieces, Newton's
+two-cycles that end in bisection). Under CI (``CI=true``) a missing extension fails these tests:
+a skip there would hide a broken build.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+from handwriting.digits import digit_trajectory
+from planners import _accel, path_speeds, trajectory
+from planners.trajectory import TimedPiece, sample_times
+
+
+@pytest.fixture(scope="module")
+def cscan() -> ModuleType:
+    """The compiled module (imported directly: also under HANDWRITE_NO_C=1)."""
+    try:
+        return importlib.import_module("planners._cscan")
+    except ImportError as exc:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"planners._cscan is not built under CI ({exc}): the install lost the C extension")
+        pytest.skip(f"planners._cscan is not built ({exc}; no C compiler at install?): the Python path only")
+
+
+def _same(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def _both(monkeypatch, cscan: ModuleType, fn, *args):
+    """``fn(*args)`` through the compiled module and through the Python code."""
+    monkeypatch.setattr(_accel, "cscan", cscan)
+    compiled = fn(*args)
+    monkeypatch.setattr(_accel, "cscan", None)
+    python = fn(*args)
+    monkeypatch.setattr(_accel, "cscan", cscan)
+    return compiled, python
+
+
+def _record(monkeypatch, owner, name: str, calls: list) -> None:
+    """Append the arguments of every call of ``owner.name`` (a copy of each array) to ``calls``."""
+    real = getattr(owner, name)
+
+    def spy(*args):
+        calls.append(tuple(np.array(a) if isinstance(a, np.ndarray) else a for a in args))
+        return real(*args)
+
+    monkeypatch.setattr(owner, name, spy)
+
+
+def _digest(plan) -> str:
+    traj = plan.trajectory
+    return hashlib.sha256(np.hstack(traj.sample(sample_times(traj.duration, 100.0))).tobytes()).hexdigest()
+
+
+@pytest.mark.parametrize("digit", [0, 3, 8])
+def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
+    """Every call of the two TOPP-RA recursions and of time_at (with a jerk) in a digit's plan,
+    each replayed through both paths; and the whole plan's joint samples alike both ways."""
+    stroke = digit_trajectory(digit, np.random.default_rng(digit))
+    calls: dict[str, list] = {"controllable": [], "forward": [], "time_at": []}
+    controllable, forward, time_at = path_speeds._controllable, path_speeds._forward, TimedPiece.time_at
+    _record(monkeypatch, path_speeds, "_controllable", calls["controllable"])
+    _record(monkeypatch, path_speeds, "_forward", calls["forward"])
+    _record(monkeypatch, TimedPiece, "time_at", calls["time_at"])
+    monkeypatch.setattr(_accel, "cscan", cscan)
+    with_c = _digest(planner.plan([stroke]))
+    monkeypatch.setattr(_accel, "cscan", None)
+    assert _digest(planner.plan([stroke])) == with_c
+    n = {k: len(v) // 2 for k, v in calls.items()}
+    assert n["controllable"] > 2 and n["forward"] == n["controllable"] and n["time_at"] > 10
+    for args in calls["controllable"]:
+        assert _same(*_both(monkeypatch, cscan, controllable, *args))
+    for args in calls["forward"]:
+        assert _same(*_both(monkeypatch, cscan, forward, *args))
+    jerked = [a for a in calls["time_at"] if a[0].sddd is not None]
+    assert len(jerked) > 5
+    for piece, sq in jerked:
+        assert _same(*_both(monkeypatch, cscan, time_at, piece, sq))
+        beyond = np.linspace(piece.s[0] - 1e-3, piece.s[-1] + 1e-3, 257)  # past both ends too
+        assert _same(*_both(monkeypatch, cscan, time_at, piece, beyond))
+
+
+def _rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
+    """Random recursion inputs (r, w (n-1, m), x_max (n,), h2 (n-1,)) with inf, nan, 0 and
+    negative entries mixed in."""
+    r = rng.uniform(0.0, 3.0, (n - 1, m))
+    w = rng.normal(0.0, 2.0, (n - 1, m))
+    x_max = rng.uniform(0.0, 4.0, n)
+    h2 = rng.uniform(0.01, 0.5, n - 1)
+    for a, special in (
+        (r, [np.inf, np.nan, 0.0]),
+        (w, [0.0, np.inf, -np.inf, np.nan]),
+        (x_max, [np.inf, np.nan, -1.0]),
+    ):
+        flat = a.reshape(-1)
+        pick = rng.random(flat.size) < 0.1
+        flat[pick] = rng.choice(special, int(pick.sum()))
+    return r, w, x_max, h2
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize(("n", "m"), [(1, 4), (2, 3), (40, 14), (200, 0)])
+def test_recursions_same_floats_on_constructed_rows(cscan, monkeypatch, seed, n, m):
+    """The backward and forward passes on random rows with inf / nan / zero entries, no stage
+    (N = 1), one stage and no rows (m = 0)."""
+    r, w, x_max, h2 = _rows(np.random.default_rng(seed), n, m)
+    K, K_py = _both(monkeypatch, cscan, path_speeds._controllable, r, w, x_max, h2)
+    assert _same(K, K_py)
+    x, x_py = _both(monkeypatch, cscan, path_speeds._forward, r, w, K, h2)
+    assert _same(x, x_py)
+    # upper ends not from the backward pass: negative, nan and inf ones (the clamps' order)
+    K = np.random.default_rng(seed).choice([-1.0, 0.0, 0.5, 2.0, np.inf, np.nan], n)
+    assert _same(*_both(monkeypatch, cscan, path_speeds._forward, r, w, K, h2))
+
+
+def test_forward_zero_step_raises_as_python(cscan, monkeypatch):
+    """A zero grid step: Python's float division raises ZeroDivisionError; so does the C pass."""
+    r, w, x_max, h2 = _rows(np.random.default_rng(0), 6, 2)
+    h2[2] = 0.0
+    K = path_speeds._controllable(r, w, x_max, h2)
+    for c in (cscan, None):
+        monkeypatch.setattr(_accel, "cscan", c)
+        with pytest.raises(ZeroDivisionError):
+            path_speeds._forward(r, w, K, h2)
+
+
+def _random_piece(rng: np.random.Generator, n: int) -> TimedPiece:
+    """A jerk law of n grid points (not a planner's: random slopes, rests and stalls)."""
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 0.2, n - 1))])
+    s = np.concatenate([[0.0], np.cumsum(rng.uniform(0.0, 0.05, n - 1) * (rng.random(n - 1) > 0.1))])
+    sd = rng.uniform(0.0, 0.5, n) * (rng.random(n) > 0.2)
+    sd[0] = sd[-1] = 0.0
+    sdd = rng.normal(0.0, 2.0, n - 1)
+    sddd = rng.normal(0.0, 20.0, n - 1)
+    return TimedPiece(0.0, t, s, sd, sdd, None, True, sddd)  # type: ignore[arg-type]  # time_at reads no path
+
+
+def _queries(rng: np.random.Generator, piece: TimedPiece) -> np.ndarray:
+    """Queries inside and beyond the piece, at its knots (d = 0), its end, and nan / inf / -0.0."""
+    inside = rng.uniform(piece.s[0] - 0.01, piece.s[-1] + 0.01, 64)
+    special = [np.nan, np.inf, -np.inf, -0.0, 0.0, piece.s[-1], np.nextafter(piece.s[-1], -1.0)]
+    return np.concatenate([inside, piece.s, special])
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")  # the Python path's nan lanes
+@pytest.mark.parametrize("rounds", [0, 2, 8])  # fewer Newton rounds: more lanes left to bisection
+@pytest.mark.parametrize("seed", range(40))
+def test_time_at_same_floats_on_constructed_laws(cscan, monkeypatch, seed, rounds):
+    """Random jerk laws of 2-30 grid points (stalls: zero-length intervals and sd = 0 knots),
+    queried inside, at the knots, past the ends and at nan / inf; some with nan / inf
+    coefficients, some with a nan or an unsorted stretch in ``s`` (NumPy's search order)."""
+    monkeypatch.setattr(trajectory, "_NEWTON_ROUNDS", rounds)
+    rng = np.random.default_rng(seed)
+    piece = _random_piece(rng, 2 if seed < 8 else int(rng.integers(3, 31)))
+    if seed % 5 == 4:
+        for a in (piece.sd, piece.sdd, piece.sddd):
+            a[rng.integers(0, len(a))] = rng.choice([np.nan, np.inf, -np.inf])
+    sq = _queries(rng, piece)
+    if seed % 5 == 3 and len(piece.s) > 3:
+        inner = piece.s[1:-1]
+        inner[rng.integers(0, len(inner))] = np.nan
+        inner[: len(inner) // 2] = inner[: len(inner) // 2][::-1].copy()
+    assert _same(*_both(monkeypatch, cscan, piece.time_at, sq))
+    assert _same(*_both(monkeypatch, cscan, piece.time_at, sq[::-1]))  # unsorted, and a strided view
+    assert _same(*_both(monkeypatch, cscan, piece.time_at, np.array([])))
+
+
+def _cycling_piece() -> TimedPiece:
+    """tests/planners/test_exact_rewrites.py's constructed law with its three lanes: A plain
+    Newton, B (sd = 1e-15) and C (-tau^3 + 2 tau - 2) cycling between tau = 0 and 1 (C then
+    bisected)."""
+    t, s = np.array([0.0, 2.0, 3.0, 5.0]), np.array([0.0, 1.0, 2.0, 5.0])
+    sd, sdd, sddd = np.array([1.0, 1e-15, 2.0, 0.0]), np.array([0.0, -1.0, 0.0]), np.array([2.4, 1.8, -6.0])
+    return TimedPiece(0.0, t, s, sd, sdd, None, True, sddd)  # type: ignore[arg-type]  # time_at reads no path
+
+
+@pytest.mark.parametrize("rounds", [0, 1, 3, 4, 7, 8, 9])
+def test_time_at_two_cycle_and_bisection_same_floats(cscan, monkeypatch, rounds):
+    """Newton's stop on a two-cycle at both parities of the rounds left (the round count moved),
+    and the bisection of the lanes it leaves (lane C)."""
+    monkeypatch.setattr(trajectory, "_NEWTON_ROUNDS", rounds)
+    piece = _cycling_piece()
+    sq = np.array([0.5, 1.0 + 1e-15, 4.0])
+    out, out_py = _both(monkeypatch, cscan, piece.time_at, sq)
+    assert _same(out, out_py)
+    # lane C's cubic is below zero on all of [0, h = 2]: bisected towards h, away from 0 and 1
+    assert 1.99 < out[2] - piece.t[2] < 2.0
+
+
+def test_bad_arguments_raise(cscan):
+    """Wrong dtype, shape or a read-only output: errors, not wrong floats."""
+    a = np.zeros(4)
+    with pytest.raises(TypeError):
+        cscan.forward(np.zeros((3, 2), np.float32), np.zeros((3, 2)), a, np.ones(3), np.empty(4))
+    with pytest.raises(ValueError):
+        cscan.controllable(np.zeros((3, 2)), np.zeros((3, 2)), a, np.ones(2), np.empty(4))
+    with pytest.raises((ValueError, BufferError)):
+        cscan.controllable(np.zeros((3, 4))[:, ::2], np.zeros((3, 2)), a, np.ones(3), np.empty(4))
+    ro = np.empty(4)
+    ro.flags.writeable = False
+    with pytest.raises((ValueError, BufferError)):
+        cscan.controllable(np.zeros((3, 2)), np.zeros((3, 2)), a, np.ones(3), ro)
+    with pytest.raises(TypeError):
+        cscan.time_at(a, a, a, a[:3], a[:3], a)
