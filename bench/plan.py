@@ -1,7 +1,7 @@
 """Benchmark of planning one digit: per-stage wall times and the plan's quality, per robot.
 
     python bench/plan.py [--repeats 5] [--robots iiwa,panda,ur5e] [--height-mm 40] [--no-compare]
-    python bench/plan.py --ab {local,smoothing,solver} [--repeats 3]
+    python bench/plan.py --ab {local,smoothing,solver,c} [--repeats 3]
     python bench/plan.py --baseline REV [--repeats 3]
 
 Issue 13's goal, printed per robot with PASS/FAIL: ik + retime of the shipped (jerk-limited)
@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import hashlib
 import importlib
 import os
@@ -38,6 +39,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -49,8 +51,9 @@ import numpy as np  # noqa: E402
 
 from bench.timing import baseline_package  # noqa: E402
 from handwriting.digits import digit_trajectory  # noqa: E402
+from planners import _accel  # noqa: E402
 from planners.ik import IKSettings, JointPathSolver  # noqa: E402
-from planners.planner import Planner, PlannerSettings  # noqa: E402
+from planners.planner import Planner  # noqa: E402
 from planners.retime import RetimeSettings, retime  # noqa: E402
 from planners.trajectory import check_limits, sample_times  # noqa: E402
 from robots.registry import get_robot, robot_names  # noqa: E402
@@ -123,58 +126,81 @@ def _print_compare(c: list[dict]) -> None:
     )
 
 
-def _variants(which: str, base: PlannerSettings) -> dict[str, PlannerSettings]:
-    """The settings compared by ``--ab``: each with the default first."""
+def _variants(which: str, planner: Planner) -> dict[str, Callable[[], object]]:
+    """The variants compared by ``--ab``, each as a call that selects it (the default first)."""
+    base = planner.settings
     rs, pl = base.retime, base.placement
+    use = functools.partial(setattr, planner, "settings")
     if which == "local":
-        return {
-            "with": base,
-            "without": dataclasses.replace(
-                base, retime=dataclasses.replace(rs, jerk=dataclasses.replace(rs.jerk, max_local=0))
-            ),
-        }
+        without = dataclasses.replace(
+            base, retime=dataclasses.replace(rs, jerk=dataclasses.replace(rs.jerk, max_local=0))
+        )
+        return {"with": lambda: use(base), "without": lambda: use(without)}
     if which == "smoothing":
-        return {
-            f"smoothing {pl.smoothing_m * 1e6:g} um": base,
-            "PCHIP": dataclasses.replace(base, placement=dataclasses.replace(pl, smoothing_m=0.0)),
-        }
+        pchip = dataclasses.replace(base, placement=dataclasses.replace(pl, smoothing_m=0.0))
+        return {f"smoothing {pl.smoothing_m * 1e6:g} um": lambda: use(base), "PCHIP": lambda: use(pchip)}
     if which == "solver":
+        toppra = dataclasses.replace(base, retime=dataclasses.replace(rs, solver="toppra"))
+        return {"reachability": lambda: use(base), "toppra": lambda: use(toppra)}
+    if which == "c":
+        compiled = _accel.cscan
+        if compiled is None:
+            raise SystemExit("bench/plan.py: --ab c needs planners._cscan (built by pip install; HANDWRITE_NO_C unset)")
         return {
-            "reachability": base,
-            "toppra": dataclasses.replace(base, retime=dataclasses.replace(rs, solver="toppra")),
+            "compiled (planners._cscan)": lambda: setattr(_accel, "cscan", compiled),
+            "Python (HANDWRITE_NO_C=1)": lambda: setattr(_accel, "cscan", None),
         }
-    raise SystemExit(f"bench/plan.py: --ab must be one of local, smoothing, solver, got {which!r}")
+    raise SystemExit(f"bench/plan.py: --ab must be one of local, smoothing, solver, c, got {which!r}")
 
 
 def _ab(which: str, names: list[str], digits: list[np.ndarray], repeats: int) -> None:
-    """CPU of a whole plan and wall ik + retime under each variant of ``which`` (and jerk-free),
-    run in turn in one process (fairer than separate runs on a busy machine), with the duration
-    ratio jerk-limited / jerk-free of each variant (the jerk-free plan under the same variant)."""
-    print(f"A/B {which} (digits 0-9, {repeats} repeats, in turn); CPU of a whole plan and wall ik+retime in ms")
+    """CPU of a whole plan, wall ik + retime and the goal figure under each variant of ``which``,
+    plan by plan in turn in one process (the order swapped every repeat: fairer than separate
+    runs on a busy machine), the goal figures' ratio, and the duration ratio jerk-limited /
+    jerk-free of each variant (the jerk-free plan under the same variant)."""
+    print(
+        f"A/B {which} (digits 0-9, {repeats} repeats, plan by plan in turn); CPU of a whole plan and wall ik+retime in ms"
+    )
     for name in names:
         planner = Planner(get_robot(name))
-        kinds = _variants(which, planner.settings)
+        kinds = _variants(which, planner)
         planner.plan([digits[0]])
         cpu: dict[str, list[float]] = {k: [] for k in kinds}
-        wall: dict[str, list[float]] = {k: [] for k in kinds}
+        wall: dict[str, list[list[float]]] = {k: [] for k in kinds}
         ratio: dict[str, list[float]] = {k: [] for k in kinds}
+        digest = {k: hashlib.sha256() for k in kinds}
         for stroke in digits:
-            for k, settings in kinds.items():
-                planner.settings = settings
-                for _ in range(repeats):
-                    c0 = time.process_time()
-                    plan = planner.plan([stroke])
-                    cpu[k].append(time.process_time() - c0)
-                    wall[k].append(plan.timings["ik"] + plan.timings["retime"])
-                free = planner.plan([stroke], jerk_limit=False)
-                ratio[k].append(plan.trajectory.duration / free.trajectory.duration)
+            duration: dict[str, float] = {}
+            for k in kinds:
+                wall[k].append([])
+            for r in range(repeats):
+                for k in list(kinds)[:: 1 if r % 2 == 0 else -1]:
+                    kinds[k]()
+                    w, c, duration[k] = _timed(planner, stroke, digest[k] if r == 0 else None)
+                    cpu[k].append(c)
+                    wall[k][-1].append(w)
+            for k, select in kinds.items():
+                select()
+                ratio[k].append(duration[k] / planner.plan([stroke], jerk_limit=False).trajectory.duration)
+        goal = {}
         for k in kinds:
+            per_digit = [statistics.median(w) for w in wall[k]]
+            goal[k] = statistics.median(per_digit)
+            flat = [x for w in wall[k] for x in w]
             print(
                 f"{name} {k}: CPU median {1000 * statistics.median(cpu[k]):.1f}, wall ik+retime median "
-                f"{1000 * statistics.median(wall[k]):.1f}; duration ratio median / max "
-                f"{np.median(ratio[k]):.4f} / {max(ratio[k]):.4f}"
+                f"{1000 * statistics.median(flat):.1f}; duration ratio median / max "
+                f"{np.median(ratio[k]):.4f} / {max(ratio[k]):.4f}; digest {digest[k].hexdigest()[:16]}"
+            )
+            print(_goal_line(name, per_digit))
+        first, *others = kinds
+        for k in others:
+            print(
+                f"  {k} / {first}: goal figure {goal[k] / goal[first]:.2f}x, CPU "
+                f"{statistics.median(cpu[k]) / statistics.median(cpu[first]):.2f}x"
             )
         print(f"  (load average {os.getloadavg()[0]:.1f})")
+        kinds[first]()
 
 
 def _measure(
@@ -262,16 +288,16 @@ def _baseline_planner(rev: str, folder: str) -> type:
     return module.Planner
 
 
-def _timed(planner, stroke: np.ndarray, digest=None) -> tuple[float, float]:
-    """Wall ik + retime and CPU of one whole plan (s); its joint samples at 100 Hz into ``digest``
-    (a hashlib object; None: no samples)."""
+def _timed(planner, stroke: np.ndarray, digest=None) -> tuple[float, float, float]:
+    """Wall ik + retime and CPU of one whole plan (s) and its duration (s); its joint samples at
+    100 Hz into ``digest`` (a hashlib object; None: no samples)."""
     c0 = time.process_time()
     plan = planner.plan([stroke])
     cpu = time.process_time() - c0
     if digest is not None:
         traj = plan.trajectory
         digest.update(np.hstack(traj.sample(sample_times(traj.duration, 100.0))).tobytes())
-    return plan.timings["ik"] + plan.timings["retime"], cpu
+    return plan.timings["ik"] + plan.timings["retime"], cpu, plan.trajectory.duration
 
 
 def _baseline(rev: str, names: list[str], digits: list[np.ndarray], repeats: int) -> None:
@@ -294,7 +320,7 @@ def _baseline(rev: str, names: list[str], digits: list[np.ndarray], repeats: int
                     wall[k].append([])
                 for r in range(repeats):
                     for k in list(kinds)[:: 1 if r % 2 == 0 else -1]:
-                        w, c = _timed(kinds[k], stroke, digest[k] if r == 0 else None)
+                        w, c, _ = _timed(kinds[k], stroke, digest[k] if r == 0 else None)
                         wall[k][-1].append(w)
                         cpu[k].append(c)
             med = {}
@@ -319,9 +345,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-compare", action="store_true", help="skip the jerk-free and Ruckig comparison")
     ap.add_argument(
         "--ab",
-        choices=("local", "smoothing", "solver"),
-        help="only the CPU, wall time and duration ratios with / without the local slow-down, the stroke "
-        "smoothing or the structured TOPP-RA solver (against the toppra library), run in turn",
+        choices=("local", "smoothing", "solver", "c"),
+        help="only the CPU, wall time, goal figure and duration ratios with / without the local slow-down, the "
+        "stroke smoothing, the structured TOPP-RA solver (against the toppra library) or the compiled kernels "
+        "(planners._cscan against the Python code), plan by plan in turn",
     )
     ap.add_argument("--local-ab", action="store_const", const="local", dest="ab", help="the same as --ab local")
     ap.add_argument("--baseline", metavar="REV", help="this tree against REV's planners/ (see above)")

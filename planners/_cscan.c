@@ -150,6 +150,55 @@ static PyObject *forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
+/* planners.path_speeds._static_bound: static_bound(r, w, h2, out); r, w (N-1, m), h2 and out (N-1,).
+ * A nan pair term (an overflowing r_p + r_q over an infinite slope) wins, as in NumPy's minimum; the
+ * reach terms are never nan. With r >= 0 (as _rows gives) no -0.0 arises, so the minima's order
+ * does not matter. */
+static PyObject *static_bound(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    static const char *const names[] = {"r", "w", "h2", "out"};
+    Py_buffer v[4];
+    Py_ssize_t n[4], m;
+    if (check_args(nargs, 4, "static_bound") < 0 || get_all(args, v, n, 4, 3, names) < 0) {
+        return NULL;
+    }
+    Py_ssize_t S = n[2];
+    if (n[3] != S || row_width(n[0], n[1], S, &m) < 0 || (m == 0 && S > 0)) {
+        if (!PyErr_Occurred()) { /* NumPy: a zero-size minimum has no identity */
+            PyErr_SetString(PyExc_ValueError, "static_bound: h2 and out (N-1,), r and w (N-1, m) with m >= 1");
+        }
+        release_all(v, 4);
+        return NULL;
+    }
+    const double *r = v[0].buf, *w = v[1].buf, *h2 = v[2].buf;
+    double *out = v[3].buf;
+    for (Py_ssize_t i = 0; i < S; i++) {
+        const double *ri = r + i * m, *wi = w + i * m;
+        double pair = INFINITY, reach = INFINITY, inv = 1.0 / h2[i];
+        for (Py_ssize_t p = 0; p < m; p++) {
+            if (!isfinite(ri[p])) {
+                continue;
+            }
+            for (Py_ssize_t q = p + 1; q < m; q++) {
+                if (isfinite(ri[q])) {
+                    double slope = fabs(wi[q] - wi[p]);
+                    if (slope > 0.0) {
+                        double val = (ri[p] + ri[q]) / slope;
+                        pair = (val < pair || isnan(val)) ? val : pair;
+                    }
+                }
+            }
+            double c = wi[p] - inv;
+            if (c > 0.0) {
+                double val = ri[p] / c;
+                reach = val < reach ? val : reach;
+            }
+        }
+        out[i] = reach < pair ? reach : pair; /* a nan pair stays */
+    }
+    release_all(v, 4);
+    Py_RETURN_NONE;
+}
+
 /* NumPy's clip(x, lo, hi) with an array hi (and a scalar lo): NaN x, lo or hi gives NaN, and
  * of two equal floats (0.0 and -0.0) the bound is kept. */
 static double clip_array(double x, double lo, double hi) {
@@ -369,6 +418,8 @@ static PyMethodDef methods[] = {
      "controllable(r, w, x_max, h2, K_out): planners.path_speeds._controllable into K_out (N,)."},
     {"forward", (PyCFunction)(void (*)(void))forward, METH_FASTCALL,
      "forward(r, w, K, h2, x_out): planners.path_speeds._forward into x_out (N,)."},
+    {"static_bound", (PyCFunction)(void (*)(void))static_bound, METH_FASTCALL,
+     "static_bound(r, w, h2, out): planners.path_speeds._static_bound into out (N-1,)."},
     {"time_at", (PyCFunction)(void (*)(void))time_at, METH_FASTCALL,
      "time_at(s, t, sd, sdd, sddd, s_query, out, rounds): planners.trajectory.TimedPiece.time_at into out."},
     {NULL, NULL, 0, NULL},

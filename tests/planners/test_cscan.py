@@ -67,24 +67,25 @@ def _digest(plan) -> str:
 
 @pytest.mark.parametrize("digit", [0, 3, 8])
 def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
-    """Every call of the two TOPP-RA recursions and of time_at (with a jerk) in a digit's plan,
-    each replayed through both paths; and the whole plan's joint samples alike both ways."""
+    """Every call of the TOPP-RA static bound and recursions and of time_at (with a jerk) in a
+    digit's plan, each replayed through both paths; and the whole plan's joint samples alike
+    both ways."""
     stroke = digit_trajectory(digit, np.random.default_rng(digit))
-    calls: dict[str, list] = {"controllable": [], "forward": [], "time_at": []}
-    controllable, forward, time_at = path_speeds._controllable, path_speeds._forward, TimedPiece.time_at
-    _record(monkeypatch, path_speeds, "_controllable", calls["controllable"])
-    _record(monkeypatch, path_speeds, "_forward", calls["forward"])
+    real = {name: getattr(path_speeds, name) for name in ("_static_bound", "_controllable", "_forward")}
+    time_at = TimedPiece.time_at
+    calls: dict[str, list] = {name: [] for name in (*real, "time_at")}
+    for name in real:
+        _record(monkeypatch, path_speeds, name, calls[name])
     _record(monkeypatch, TimedPiece, "time_at", calls["time_at"])
     monkeypatch.setattr(_accel, "cscan", cscan)
     with_c = _digest(planner.plan([stroke]))
     monkeypatch.setattr(_accel, "cscan", None)
     assert _digest(planner.plan([stroke])) == with_c
     n = {k: len(v) // 2 for k, v in calls.items()}
-    assert n["controllable"] > 2 and n["forward"] == n["controllable"] and n["time_at"] > 10
-    for args in calls["controllable"]:
-        assert _same(*_both(monkeypatch, cscan, controllable, *args))
-    for args in calls["forward"]:
-        assert _same(*_both(monkeypatch, cscan, forward, *args))
+    assert n["_controllable"] > 2 and n["_forward"] == n["_static_bound"] == n["_controllable"] and n["time_at"] > 10
+    for name, fn in real.items():
+        for args in calls[name]:
+            assert _same(*_both(monkeypatch, cscan, fn, *args))
     jerked = [a for a in calls["time_at"] if a[0].sddd is not None]
     assert len(jerked) > 5
     for piece, sq in jerked:
@@ -94,14 +95,14 @@ def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
 
 
 def _rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
-    """Random recursion inputs (r, w (n-1, m), x_max (n,), h2 (n-1,)) with inf, nan, 0 and
-    negative entries mixed in."""
+    """Random recursion inputs (r, w (n-1, m), x_max (n,), h2 (n-1,)) with inf, nan, 0, huge and
+    negative entries mixed in (r >= 0 or not finite, as in a plan's rows)."""
     r = rng.uniform(0.0, 3.0, (n - 1, m))
     w = rng.normal(0.0, 2.0, (n - 1, m))
     x_max = rng.uniform(0.0, 4.0, n)
     h2 = rng.uniform(0.01, 0.5, n - 1)
     for a, special in (
-        (r, [np.inf, np.nan, 0.0]),
+        (r, [np.inf, np.nan, 0.0, 1.7e308]),  # two huge ones overflow: r_p + r_q = inf
         (w, [0.0, np.inf, -np.inf, np.nan]),
         (x_max, [np.inf, np.nan, -1.0]),
     ):
@@ -111,12 +112,24 @@ def _rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
     return r, w, x_max, h2
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the Python path on inf - inf, overflows
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize(("n", "m"), [(1, 4), (2, 3), (40, 14), (200, 0)])
 def test_recursions_same_floats_on_constructed_rows(cscan, monkeypatch, seed, n, m):
-    """The backward and forward passes on random rows with inf / nan / zero entries, no stage
-    (N = 1), one stage and no rows (m = 0)."""
+    """The static bound and the backward and forward passes on random rows with inf / nan / zero
+    entries, no stage (N = 1), one stage and no rows (m = 0: the static bound raises, as NumPy's
+    minimum over nothing does)."""
     r, w, x_max, h2 = _rows(np.random.default_rng(seed), n, m)
+    if m == 0 and n > 1:
+        for c in (cscan, None):
+            monkeypatch.setattr(_accel, "cscan", c)
+            with pytest.raises(ValueError):
+                path_speeds._static_bound(r, w, h2)
+    else:
+        assert _same(*_both(monkeypatch, cscan, path_speeds._static_bound, r, w, h2))
+        h2z = h2.copy()
+        h2z[:: max(1, len(h2z) // 3)] = [0.0, np.inf, np.nan, 1e-300][seed % 4]  # 1 / h2 extremes
+        assert _same(*_both(monkeypatch, cscan, path_speeds._static_bound, r, w, h2z))
     K, K_py = _both(monkeypatch, cscan, path_speeds._controllable, r, w, x_max, h2)
     assert _same(K, K_py)
     x, x_py = _both(monkeypatch, cscan, path_speeds._forward, r, w, K, h2)
