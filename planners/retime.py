@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from planners import _accel
 from planners._np import clip
 from planners._spline import d3_sides_by_joint, d12_by_joint
 from planners.errors import InvalidPathError, LimitsError
@@ -309,6 +310,23 @@ class _Check:
     stretch: np.ndarray
 
 
+@dataclass(frozen=True, eq=False)
+class _Ratios:
+    """The limit ratios of a dense check (:func:`_check_ratios`) per sample (m,): path coordinate,
+    path speed, velocity ratio (the joints', without the tip speed), acceleration and jerk
+    ratio; the largest jerk ratio and whether the time law's ``q' sddd`` term dominates it; the
+    joint velocities (m, n) where asked for (the tip speed's input), else None."""
+
+    s: np.ndarray
+    sd: np.ndarray
+    rv: np.ndarray
+    ra: np.ndarray
+    rj: np.ndarray
+    rj_worst: float
+    law_dominated: bool
+    vel: np.ndarray | None
+
+
 def _jerk_check(
     piece: TimedPiece,
     v_max,
@@ -322,10 +340,26 @@ def _jerk_check(
     """Check a piece at ``rate_hz``, at the law's knots and where the spline's breakpoints are
     passed (see :class:`_Check`). The jerk jumps there (the path jerk ``sddd`` at the knots, the
     spline's third derivative at the breakpoints): both one-sided values are taken, the law and
-    the lower derivatives (continuous) evaluated once. The path's derivatives are (n, samples)
-    arrays (:mod:`planners._spline`: SciPy's floats), so the joint reductions run along rows."""
+    the lower derivatives (continuous) evaluated once. The ratios come from the compiled kernel
+    (:func:`_check_ratios_c`) where it was built, else from :func:`_check_ratios` (the same
+    floats); the tip speed (Drake's ``tip_gain``) and the stretch are NumPy's either way."""
     n = max(int(math.ceil(piece.duration * rate_hz)) + 1, 2)
     tl = np.concatenate([np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(piece.path.x)])
+    with_vel = tip_speed_limit is not None and tip_gain is not None
+    ratios = _check_ratios if _accel.cjerk is None else _check_ratios_c
+    r = ratios(piece, tl, v_max, a_max, j_max, with_vel)
+    rv = r.rv
+    if tip_speed_limit is not None:
+        tip = r.sd if tip_gain is None or r.vel is None else tip_gain(piece.path(r.s), r.vel)
+        rv = np.maximum(rv, tip / tip_speed_limit)
+    stretch = np.maximum(np.maximum(rv / target, np.sqrt(r.ra / target)), np.cbrt(r.rj / target))
+    return _Check(float(rv.max()), float(r.ra.max()), r.rj_worst, r.law_dominated, r.s, r.sd, stretch)
+
+
+def _check_ratios(piece: TimedPiece, tl: np.ndarray, v_max, a_max, j_max, with_vel: bool) -> _Ratios:
+    """The limit ratios of ``piece`` at local times ``tl`` (m,) (see :class:`_Ratios`), in NumPy:
+    the reference of the compiled :func:`_check_ratios_c`. The path's derivatives are (n, m)
+    arrays (:mod:`planners._spline`: SciPy's floats), so the joint reductions run along rows."""
     s, sd, sdd, sddd = piece.law(tl)
     i_left = clip(np.searchsorted(piece.t, tl, side="left") - 1, 0, len(piece.sdd) - 1)
     sddd_left = piece.sddd[i_left] if piece.sddd is not None else np.zeros(len(tl))
@@ -335,9 +369,6 @@ def _jerk_check(
     vel = d1 * sd
     rv = (np.abs(vel) / np.reshape(v_max, (-1, 1))).max(axis=0)
     ra = (np.abs(d2 * (sd * sd) + d1 * sdd) / np.reshape(a_max, (-1, 1))).max(axis=0)
-    if tip_speed_limit is not None:
-        tip = sd if tip_gain is None else tip_gain(path(s), np.ascontiguousarray(vel.T))  # rows as before: J @ row
-        rv = np.maximum(rv, tip / tip_speed_limit)
     centre = 3.0 * d2 * (sd * sdd)
     sd3 = sd**3
     # The four one-sided jerks (q''' side x sddd side), each as its path-shape part
@@ -354,17 +385,26 @@ def _jerk_check(
     i, j = np.unravel_index(int(np.argmax(rj_all.T)), rj_all.T.shape)
     m = int(np.argmax(r4[:, j, i]))  # the first side with the largest jerk
     shape, law_part = shapes[m // 2], laws[m % 2]
-    rj = rj_all.max(axis=0)
-    stretch = np.maximum(np.maximum(rv / target, np.sqrt(ra / target)), np.cbrt(rj / target))
-    return _Check(
-        float(rv.max()),
-        float(ra.max()),
-        float(rj_all[j, i]),
-        bool(abs(law_part[j, i]) >= abs(shape[j, i])),
-        s,
-        sd,
-        stretch,
-    )
+    dominated = bool(abs(law_part[j, i]) >= abs(shape[j, i]))
+    tip_vel = np.ascontiguousarray(vel.T) if with_vel else None  # rows as before: J @ row
+    return _Ratios(s, sd, rv, ra, rj_all.max(axis=0), float(rj_all[j, i]), dominated, tip_vel)
+
+
+def _check_ratios_c(piece: TimedPiece, tl: np.ndarray, v_max, a_max, j_max, with_vel: bool) -> _Ratios:
+    """:func:`_check_ratios` by ``planners._cjerk`` (the same floats): the law at ``tl``, then
+    (after NumPy's ``sd ** 3``) the derivatives, ratios and the worst jerk in one pass."""
+    cjerk = _accel.cjerk
+    assert cjerk is not None
+    path = piece.path
+    m, n = len(tl), path.c.shape[2]
+    law = np.empty((5, m))  # s, sd, sdd, sddd, sddd of the interval left of each time
+    cjerk.law(tl, piece.t, piece.s, piece.sd, piece.sdd, piece.sddd, law)
+    limits = np.empty((3, n))
+    limits[0], limits[1], limits[2] = v_max, a_max, j_max
+    out = np.empty((3, m))  # rv, ra, rj
+    vel = np.empty((m, n)) if with_vel else None
+    worst, dominated = cjerk.ratios(path.x, path.c, law, law[1] ** 3, limits, out, vel)
+    return _Ratios(law[0], law[1], out[0], out[1], out[2], worst, dominated, vel)
 
 
 def _stretch(law: CubicLaw, check: _Check, free: TimedPiece, settings: JerkSettings) -> CubicLaw:

@@ -1,0 +1,240 @@
+"""planners._cjerk (the dense jerk check's optional C kernel) gives the Python code's floats, bit for bit.
+
+``planners.retime._check_ratios`` (NumPy) is the reference: each test runs a check through the
+compiled module and through the Python code (``planners._accel.cjerk`` set to None) and compares
+the bytes of every field - on every ``_jerk_check`` call of real plans (all robots, several
+digits, with and without a tip speed limit) and on constructed pieces no plan makes (two grid
+points, no path jerk, nan and inf in the law or the limits, unsorted knots, ties in the maxima,
+sample times beyond the piece). Under CI (``CI=true``) a missing extension fails these tests: a
+skip there would hide a broken build.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from types import ModuleType
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline
+
+from handwriting.digits import digit_trajectory
+from planners import _accel, retime
+from planners.trajectory import TimedPiece
+
+_CHECK_FIELDS = ("rv", "ra", "rj", "law_dominated", "s", "sd", "stretch")
+_RATIO_FIELDS = ("s", "sd", "rv", "ra", "rj", "rj_worst", "law_dominated", "vel")
+
+
+@pytest.fixture(scope="module")
+def cjerk() -> ModuleType:
+    """The compiled module (imported directly: also under HANDWRITE_NO_C=1)."""
+    try:
+        return importlib.import_module("planners._cjerk")
+    except ImportError as exc:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"planners._cjerk is not built under CI ({exc}): the install lost the C extension")
+        pytest.skip(f"planners._cjerk is not built ({exc}; no C compiler at install?): the Python path only")
+
+
+def _same(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def _both(monkeypatch, cjerk: ModuleType, fn, *args):
+    """``fn(*args)`` through the compiled kernel and through the Python code."""
+    monkeypatch.setattr(_accel, "cjerk", cjerk)
+    compiled = fn(*args)
+    monkeypatch.setattr(_accel, "cjerk", None)
+    python = fn(*args)
+    monkeypatch.setattr(_accel, "cjerk", cjerk)
+    return compiled, python
+
+
+def _differ(a, b, fields) -> list[str]:
+    return [f for f in fields if not _same(getattr(a, f), getattr(b, f))]
+
+
+@pytest.mark.parametrize("digit", [0, 3, 8])
+def test_jerk_check_same_on_real_plans(planner, cjerk, monkeypatch, digit):
+    """Every dense check of a digit's plan (and, for digit 3, of its plan under a tip speed limit:
+    Drake's tip gain on the kernel's velocities), replayed through both paths: every field."""
+    calls: list[tuple] = []
+    real = retime._jerk_check
+
+    def spy(*args):
+        calls.append(args)
+        return real(*args)
+
+    monkeypatch.setattr(retime, "_jerk_check", spy)
+    monkeypatch.setattr(_accel, "cjerk", cjerk)
+    stroke = digit_trajectory(digit, np.random.default_rng(digit))
+    planner.plan([stroke])
+    n_plain = len(calls)
+    if digit == 3:
+        planner.plan([stroke], tip_speed_limit=0.05)
+    assert n_plain >= 4 and (digit != 3 or len(calls) > n_plain)
+    assert any(args[5] is not None and args[6] is not None for args in calls) == (digit == 3)
+    for args in calls:
+        compiled, python = _both(monkeypatch, cjerk, real, *args)
+        assert _differ(compiled, python, _CHECK_FIELDS) == []
+
+
+def _spline(rng: np.random.Generator, k: int, n: int, length: float = 0.3) -> CubicSpline:
+    """A not-a-knot spline through k random waypoints of n joints over [0, length]."""
+    x = np.concatenate([[0.0], np.sort(rng.uniform(0.0, length, k - 2)), [length]])
+    return CubicSpline(x, rng.normal(0.0, 0.5, (k, n)))
+
+
+def _law(rng: np.random.Generator, n_grid: int, length: float, jerk: bool) -> TimedPiece:
+    """A random rest-to-rest law of n_grid points over [0, length] (not a planner's: random
+    accelerations and jerks, one stall)."""
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.005, 0.05, n_grid - 1))])
+    s = np.linspace(0.0, length, n_grid)
+    if n_grid > 3:
+        s[1] = s[2]  # a stall: a zero-length interval
+    sd = rng.uniform(0.0, 2.0, n_grid)
+    sd[0] = sd[-1] = 0.0
+    sdd = rng.normal(0.0, 20.0, n_grid - 1)
+    sddd = rng.normal(0.0, 500.0, n_grid - 1) if jerk else None
+    return TimedPiece(0.0, t, s, sd, sdd, None, True, sddd)  # type: ignore[arg-type]  # path set below
+
+
+def _piece(seed: int, n_grid: int, jerk: bool = True, k: int = 6, n: int = 7) -> TimedPiece:
+    rng = np.random.default_rng(seed)
+    law = _law(rng, n_grid, 0.3, jerk)
+    return TimedPiece(law.t0, law.t, law.s, law.sd, law.sdd, _spline(rng, k, n), True, law.sddd)
+
+
+def _limits(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return np.linspace(1.0, 2.0, n), np.linspace(5.0, 8.0, n), np.linspace(50.0, 80.0, n)
+
+
+def _check_both(monkeypatch, cjerk, piece: TimedPiece, limits=None, tip=None, rate: float = 2000.0) -> None:
+    """_jerk_check of ``piece`` both ways (tip: None, or a tip speed limit with sd as the tip
+    speed), every field; and the ratios at random times inside and beyond the piece."""
+    v, a, j = _limits(piece.path.c.shape[2]) if limits is None else limits
+    compiled, python = _both(monkeypatch, cjerk, retime._jerk_check, piece, v, a, j, rate, tip, None, 1.001)
+    assert _differ(compiled, python, _CHECK_FIELDS) == []
+    rng = np.random.default_rng(len(piece.t))
+    x, span = piece.path.x, piece.path.x[-1] - piece.path.x[0]
+    near = piece.time_at(np.concatenate([x - 5e-9 * span, x + 5e-9 * span]))  # q''' just off its jumps
+    tl = np.concatenate([rng.uniform(-0.1, piece.duration + 0.1, 50), near, [np.nan, np.inf, -np.inf, -0.0]])
+    for with_vel in (False, True):
+        compiled, python = _both(monkeypatch, cjerk, _ratios, piece, tl, v, a, j, with_vel)
+        assert _differ(compiled, python, _RATIO_FIELDS) == []
+
+
+def _ratios(piece, tl, v, a, j, with_vel):
+    fn = retime._check_ratios if _accel.cjerk is None else retime._check_ratios_c
+    return fn(piece, tl, v, a, j, with_vel)
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("jerk", [True, False])
+@pytest.mark.parametrize("n_grid", [2, 3, 40])
+def test_constructed_pieces_same(cjerk, monkeypatch, seed, jerk, n_grid):
+    """Random laws of 2, 3 and 40 grid points, with a path jerk and without (sddd None: TOPP-RA's
+    law), on splines of 2 to 9 waypoints, with and without a tip speed limit."""
+    piece = _piece(seed, n_grid, jerk, k=2 + 7 * (seed % 2) if seed < 2 else 5)
+    _check_both(monkeypatch, cjerk, piece)
+    _check_both(monkeypatch, cjerk, piece, tip=0.3)
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning", "ignore:divide by zero:RuntimeWarning")
+@pytest.mark.parametrize("field", ["sd", "sdd", "sddd", "s", "t"])
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_nan_and_inf_in_a_law_same(cjerk, monkeypatch, field, value):
+    """One nan or inf knot of the law (in t: knots out of order, NumPy's search order then)."""
+    piece = _piece(7, 30)
+    getattr(piece, field)[11] = value
+    if field == "t":
+        piece.t[5:9] = piece.t[5:9][::-1].copy()
+    _check_both(monkeypatch, cjerk, piece, rate=500.0)
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning", "ignore:divide by zero:RuntimeWarning")
+def test_odd_limits_same(cjerk, monkeypatch):
+    """Zero, negative, inf and nan limits: the jerk ratio's four divisions, not one."""
+    piece = _piece(3, 25)
+    v, a, j = _limits(7)
+    for bad in (0.0, -3.0, np.inf, np.nan):
+        for lim in (v, a, j):
+            odd = lim.copy()
+            odd[2] = bad
+            limits = tuple(odd if x is lim else x for x in (v, a, j))
+            _check_both(monkeypatch, cjerk, piece, limits=limits, tip=0.5, rate=500.0)
+    _check_both(monkeypatch, cjerk, piece, limits=(v, a, -j), rate=500.0)  # every joint's: the largest of four
+
+
+def test_ties_same(cjerk, monkeypatch):
+    """Equal joints (the same spline column and limits: the first joint with the largest jerk),
+    a constant path jerk (the four one-sided jerks equal: the first side), a zero jerk law."""
+    piece = _piece(5, 20, k=5, n=3)
+    y = piece.path(piece.path.x)
+    twins = CubicSpline(piece.path.x, np.hstack([y, y]))
+    v, a, j = (np.tile(lim, 2) for lim in _limits(3))
+    tied = TimedPiece(0.0, piece.t, piece.s, piece.sd, piece.sdd, twins, True, np.full(19, 7.0))
+    _check_both(monkeypatch, cjerk, tied, limits=(v, a, j))
+    flat = TimedPiece(0.0, piece.t, piece.s, np.zeros(20), np.zeros(19), twins, True, np.zeros(19))
+    _check_both(monkeypatch, cjerk, flat, limits=(v, a, j))
+
+
+def test_zero_length_end_interval_same(cjerk, monkeypatch):
+    """The law's last interval of zero duration: times past the end find it from the left on the
+    unclipped times (the clipped end time would find the one before)."""
+    piece = _piece(4, 15)
+    piece.t[-1] = piece.t[-2]
+    piece.sddd[-2] = 1e12  # the interval before: a jerk that would show
+    _check_both(monkeypatch, cjerk, piece)
+
+
+def _tied_piece() -> TimedPiece:
+    """Two joints, one sample at knot 1 (s = 0, sd = 1, sddd 0 right and -6 left of it) where all
+    jerk ratios are 3: joint 0 has q' = 1, q''' = 3 (its four sides 3 + 0, 3 - 6, 3 + 0, 3 - 6:
+    the shape dominates the first, the law the second), joint 1 q' = 0.5 and q''' = 0 (the law
+    dominates its largest side)."""
+    path = CubicSpline([0.0, 1.0], np.zeros((2, 2)))
+    path.c[:, 0, 0] = [0.5, 0.0, 1.0, 0.0]
+    path.c[:, 0, 1] = [0.0, 0.0, 0.5, 0.0]
+    t, s, sd = np.array([0.0, 0.1, 0.2]), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
+    return TimedPiece(0.0, t, s, sd, np.zeros(2), path, True, np.array([-6.0, 0.0]))
+
+
+def test_tied_worst_jerk_same(cjerk, monkeypatch):
+    """Ties between joints and between the four sides with different dominant parts: the first
+    joint and its first side (np.argmax), so the shape dominates (the last would say the law)."""
+    piece, ones = _tied_piece(), np.ones(2)
+    tl = np.array([0.1])
+    for with_vel in (False, True):
+        compiled, python = _both(monkeypatch, cjerk, _ratios, piece, tl, ones, ones, ones, with_vel)
+        assert _differ(compiled, python, _RATIO_FIELDS) == []
+        assert compiled.rj_worst == 3.0 and not compiled.law_dominated
+    _check_both(monkeypatch, cjerk, piece, limits=(ones, ones, ones))
+
+
+def test_signed_zeros_same(cjerk, monkeypatch):
+    """-0.0 where NumPy keeps it: a law knot s = -0.0 reached with a negative speed (clip keeps
+    x = -0.0 against a bound of 0.0) and a joint whose spline coefficients are -0.0 at the start
+    (q' = 0.0 + -0.0 is 0.0, and so is its velocity)."""
+    piece = _piece(9, 12)
+    piece.s[1], piece.sd[1] = -0.0, -1.0
+    piece.path.c[:, 0, 0] = -0.0
+    _check_both(monkeypatch, cjerk, piece, tip=0.5)
+
+
+def test_bad_arguments_raise(cjerk):
+    """Wrong sizes and dtypes: ValueError / TypeError, never a wrong read."""
+    tl, t = np.linspace(0.0, 1.0, 5), np.linspace(0.0, 1.0, 4)
+    out = np.empty((5, 5))
+    with pytest.raises(ValueError, match="law"):
+        cjerk.law(tl, t, t, t, t, None, out)  # sdd of N, not N - 1
+    with pytest.raises(TypeError, match="float64"):
+        cjerk.law(tl.astype(np.float32), t, t, t, t[:3], None, out)
+    with pytest.raises(TypeError):
+        cjerk.law(tl, t, t, t, t[:3], None)
+    x, c = np.linspace(0.0, 1.0, 3), np.zeros((4, 2, 2))
+    with pytest.raises(ValueError, match="ratios"):
+        cjerk.ratios(x, c, out, np.empty(5), np.empty((3, 3)), np.empty((3, 5)), None)  # 3 joints, c has 2
