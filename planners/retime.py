@@ -42,7 +42,7 @@ from scipy.interpolate import CubicSpline
 
 from planners import _accel
 from planners._np import clip
-from planners._spline import d3_sides_by_joint, d12_by_joint
+from planners._spline import breakpoints, coefficients, d3_sides_by_joint, d12_by_joint
 from planners.errors import InvalidPathError, LimitsError
 from planners.ik import JointPath
 from planners.jerk import (
@@ -344,7 +344,7 @@ def _jerk_check(
     (:func:`_check_ratios_c`) where it was built, else from :func:`_check_ratios` (the same
     floats); the tip speed (Drake's ``tip_gain``) and the stretch are NumPy's either way."""
     n = max(int(math.ceil(piece.duration * rate_hz)) + 1, 2)
-    tl = np.concatenate([np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(piece.path.x)])
+    tl = np.concatenate([np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(breakpoints(piece.path))])
     with_vel = tip_speed_limit is not None and tip_gain is not None
     ratios = _check_ratios if _accel.cjerk is None else _check_ratios_c
     r = ratios(piece, tl, v_max, a_max, j_max, with_vel)
@@ -395,15 +395,15 @@ def _check_ratios_c(piece: TimedPiece, tl: np.ndarray, v_max, a_max, j_max, with
     (after NumPy's ``sd ** 3``) the derivatives, ratios and the worst jerk in one pass."""
     cjerk = _accel.cjerk
     assert cjerk is not None
-    path = piece.path
-    m, n = len(tl), path.c.shape[2]
+    c = coefficients(piece.path)
+    m, n = len(tl), c.shape[2]
     law = np.empty((5, m))  # s, sd, sdd, sddd, sddd of the interval left of each time
     cjerk.law(tl, piece.t, piece.s, piece.sd, piece.sdd, piece.sddd, law)
     limits = np.empty((3, n))
     limits[0], limits[1], limits[2] = v_max, a_max, j_max
     out = np.empty((3, m))  # rv, ra, rj
     vel = np.empty((m, n)) if with_vel else None
-    worst, dominated = cjerk.ratios(path.x, path.c, law, law[1] ** 3, limits, out, vel)
+    worst, dominated = cjerk.ratios(breakpoints(piece.path), c, law, law[1] ** 3, limits, out, vel)
     return _Ratios(law[0], law[1], out[0], out[1], out[2], worst, dominated, vel)
 
 

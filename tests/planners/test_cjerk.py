@@ -21,6 +21,7 @@ from scipy.interpolate import CubicSpline
 
 from handwriting.digits import digit_trajectory
 from planners import _accel, retime
+from planners._spline import breakpoints, coefficients
 from planners.trajectory import TimedPiece
 
 _CHECK_FIELDS = ("rv", "ra", "rj", "law_dominated", "s", "sd", "stretch")
@@ -80,6 +81,12 @@ def test_jerk_check_same_on_real_plans(planner, cjerk, monkeypatch, digit):
     for args in calls:
         compiled, python = _both(monkeypatch, cjerk, real, *args)
         assert _differ(compiled, python, _CHECK_FIELDS) == []
+
+
+def test_spline_arrays_are_scipys():
+    """planners._spline reads SciPy's own arrays: ``path.x`` and ``path.c`` themselves."""
+    path = _spline(np.random.default_rng(0), 5, 7)
+    assert breakpoints(path) is path.x and coefficients(path) is path.c
 
 
 def _spline(rng: np.random.Generator, k: int, n: int, length: float = 0.3) -> CubicSpline:
