@@ -150,10 +150,35 @@ static PyObject *forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
-/* planners.path_speeds._static_bound: static_bound(r, w, h2, out); r, w (N-1, m), h2 and out (N-1,).
- * A nan pair term (an overflowing r_p + r_q over an infinite slope) wins, as in NumPy's minimum; the
- * reach terms are never nan. With r >= 0 (as _rows gives) no -0.0 arises, so the minima's order
- * does not matter. */
+/* NumPy's minimum(a, b) and min reductions here: a nan wins (the values here have no -0.0). */
+static double nan_min(double a, double b) { return (a < b || isnan(a)) ? a : b; }
+
+/* _static_bound of one stage: rows r, w (m,) and h2. A nan pair term (an overflowing r_p + r_q over
+ * an infinite slope) wins, as in NumPy's minimum; the reach terms are never nan. With r >= 0 (as
+ * _rows gives) no -0.0 arises, so the minima's order does not matter. */
+static double stage_bound(const double *r, const double *w, double h2, Py_ssize_t m) {
+    double pair = INFINITY, reach = INFINITY, inv = 1.0 / h2;
+    for (Py_ssize_t p = 0; p < m; p++) {
+        if (!isfinite(r[p])) {
+            continue;
+        }
+        for (Py_ssize_t q = p + 1; q < m; q++) {
+            if (isfinite(r[q])) {
+                double slope = fabs(w[q] - w[p]);
+                if (slope > 0.0) {
+                    pair = nan_min(pair, (r[p] + r[q]) / slope);
+                }
+            }
+        }
+        double c = w[p] - inv;
+        if (c > 0.0) {
+            reach = nan_min(reach, r[p] / c);
+        }
+    }
+    return nan_min(pair, reach);
+}
+
+/* planners.path_speeds._static_bound: static_bound(r, w, h2, out); r, w (N-1, m), h2 and out (N-1,). */
 static PyObject *static_bound(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     static const char *const names[] = {"r", "w", "h2", "out"};
     Py_buffer v[4];
@@ -172,30 +197,62 @@ static PyObject *static_bound(PyObject *self, PyObject *const *args, Py_ssize_t 
     const double *r = v[0].buf, *w = v[1].buf, *h2 = v[2].buf;
     double *out = v[3].buf;
     for (Py_ssize_t i = 0; i < S; i++) {
-        const double *ri = r + i * m, *wi = w + i * m;
-        double pair = INFINITY, reach = INFINITY, inv = 1.0 / h2[i];
-        for (Py_ssize_t p = 0; p < m; p++) {
-            if (!isfinite(ri[p])) {
-                continue;
-            }
-            for (Py_ssize_t q = p + 1; q < m; q++) {
-                if (isfinite(ri[q])) {
-                    double slope = fabs(wi[q] - wi[p]);
-                    if (slope > 0.0) {
-                        double val = (ri[p] + ri[q]) / slope;
-                        pair = (val < pair || isnan(val)) ? val : pair;
-                    }
-                }
-            }
-            double c = wi[p] - inv;
-            if (c > 0.0) {
-                double val = ri[p] / c;
-                reach = val < reach ? val : reach;
-            }
-        }
-        out[i] = reach < pair ? reach : pair; /* a nan pair stays */
+        out[i] = stage_bound(r + i * m, w + i * m, h2[i], m);
     }
     release_all(v, 4);
+    Py_RETURN_NONE;
+}
+
+/* One stage of _rows: its 2n bands into r, w and the stage's bound (rows without u, the overlap). */
+static double stage_rows(const double *d1, const double *dd, Py_ssize_t nj, double h2, const double *al, double *r,
+                         double *w) {
+    double still = INFINITY;
+    for (Py_ssize_t k = 0; k < 2 * nj; k++) {
+        Py_ssize_t j = k < nj ? k : k - nj;
+        /* at s_i, and at s_{i+1} via x + 2 d u (the next grid point's row is nj further on) */
+        double cu = k < nj ? d1[j] : d1[nj + j] + h2 * dd[nj + j];
+        double cx = k < nj ? dd[j] : dd[nj + j];
+        int moving = fabs(cu) > 1e-12 * (fabs(cx) + 1.0);
+        r[k] = moving ? al[j] / fabs(cu) : INFINITY;
+        w[k] = moving ? cx / cu : 0.0;
+        still = nan_min(still, (moving || cx == 0.0) ? INFINITY : al[j] / fabs(cx)); /* |cx x| <= a */
+    }
+    return nan_min(still, stage_bound(r, w, h2, 2 * nj));
+}
+
+/* planners.path_speeds._rows after the path's derivatives: rows(d1, dd, grid, vl, al, r, w, x_max);
+ * d1, dd (N, n) = q'(grid), q''(grid); vl, al (n,); r, w (N-1, 2n) and x_max (N,) written (the
+ * speed bound, if any, is the caller's). */
+static PyObject *rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    static const char *const names[] = {"d1", "dd", "grid", "vl", "al", "r", "w", "x_max"};
+    Py_buffer v[8];
+    Py_ssize_t n[8];
+    if (check_args(nargs, 8, "rows") < 0 || get_all(args, v, n, 8, 5, names) < 0) {
+        return NULL;
+    }
+    Py_ssize_t N = n[2], nj = n[3];
+    if (N < 1 || nj < 1 || n[4] != nj || n[0] != N * nj || n[1] != N * nj || n[5] != (N - 1) * 2 * nj ||
+        n[6] != n[5] || n[7] != N) {
+        PyErr_SetString(PyExc_ValueError, "rows: d1, dd (N, n), grid (N,), vl, al (n,), r, w (N-1, 2n), x_max (N,)");
+        release_all(v, 8);
+        return NULL;
+    }
+    const double *d1 = v[0].buf, *dd = v[1].buf, *grid = v[2].buf, *vl = v[3].buf, *al = v[4].buf;
+    double *r = v[5].buf, *w = v[6].buf, *x_max = v[7].buf;
+    for (Py_ssize_t i = 0; i < N; i++) { /* the velocity limits: x <= (vl / |q'|)^2 */
+        double best = INFINITY;
+        for (Py_ssize_t j = 0; j < nj; j++) {
+            double a = d1[i * nj + j], q = vl[j] / fabs(a);
+            best = nan_min(best, a != 0.0 ? q * q : INFINITY);
+        }
+        x_max[i] = best;
+    }
+    for (Py_ssize_t i = 0; i < N - 1; i++) {
+        double h2 = 2.0 * (grid[i + 1] - grid[i]);
+        double stage = stage_rows(d1 + i * nj, dd + i * nj, nj, h2, al, r + i * 2 * nj, w + i * 2 * nj);
+        x_max[i] = nan_min(x_max[i], stage);
+    }
+    release_all(v, 8);
     Py_RETURN_NONE;
 }
 
@@ -418,6 +475,8 @@ static PyMethodDef methods[] = {
      "controllable(r, w, x_max, h2, K_out): planners.path_speeds._controllable into K_out (N,)."},
     {"forward", (PyCFunction)(void (*)(void))forward, METH_FASTCALL,
      "forward(r, w, K, h2, x_out): planners.path_speeds._forward into x_out (N,)."},
+    {"rows", (PyCFunction)(void (*)(void))rows, METH_FASTCALL,
+     "rows(d1, dd, grid, vl, al, r, w, x_max): planners.path_speeds._rows from q'(grid), q''(grid)."},
     {"static_bound", (PyCFunction)(void (*)(void))static_bound, METH_FASTCALL,
      "static_bound(r, w, h2, out): planners.path_speeds._static_bound into out (N-1,)."},
     {"time_at", (PyCFunction)(void (*)(void))time_at, METH_FASTCALL,

@@ -188,20 +188,26 @@ def _rows(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The acceleration rows of every stage as bands ``-r - w x <= u <= r - w x`` (N-1, 2n) each,
     and the static bound on ``x`` (N,) (velocity, speed bound, rows without ``u``, the overlap
-    of all bands, the reach of ``x_{i+1} >= 0``)."""
+    of all bands, the reach of ``x_{i+1} >= 0``). After the path's derivatives, compiled
+    (``planners._cscan.rows``: the same floats) where it was built."""
     d1, dd = path(grid, 1), path(grid, 2)  # (N, n)
-    h2 = 2.0 * (grid[1:] - grid[:-1])[:, None]
-    cu = np.concatenate([d1[:-1], d1[1:] + h2 * dd[1:]], axis=1)  # at s_i, and at s_{i+1} via x + 2 d u
-    cx = np.concatenate([dd[:-1], dd[1:]], axis=1)
-    lim = np.concatenate([al, al])[None, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_max = np.min(np.where(d1 != 0.0, (vl / np.abs(d1)) ** 2, np.inf), axis=1)
-        moving = np.abs(cu) > 1e-12 * (np.abs(cx) + 1.0)
-        r = np.where(moving, lim / np.abs(cu), np.inf)
-        w = np.where(moving, cx / cu, 0.0)
-        still = np.where(moving | (cx == 0.0), np.inf, lim / np.abs(cx))  # |cx x| <= a
-    stage = np.minimum(still.min(axis=1), _static_bound(r, w, h2[:, 0]))
-    x_max[:-1] = np.minimum(x_max[:-1], stage)
+    if _accel.cscan is not None:
+        r, w = np.empty((len(grid) - 1, 2 * d1.shape[1])), np.empty((len(grid) - 1, 2 * d1.shape[1]))
+        x_max = np.empty(len(grid))
+        _accel.cscan.rows(d1, dd, grid, np.ascontiguousarray(vl, float), np.ascontiguousarray(al, float), r, w, x_max)
+    else:
+        h2 = 2.0 * (grid[1:] - grid[:-1])[:, None]
+        cu = np.concatenate([d1[:-1], d1[1:] + h2 * dd[1:]], axis=1)  # at s_i, and at s_{i+1} via x + 2 d u
+        cx = np.concatenate([dd[:-1], dd[1:]], axis=1)
+        lim = np.concatenate([al, al])[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_max = np.min(np.where(d1 != 0.0, (vl / np.abs(d1)) ** 2, np.inf), axis=1)
+            moving = np.abs(cu) > 1e-12 * (np.abs(cx) + 1.0)
+            r = np.where(moving, lim / np.abs(cu), np.inf)
+            w = np.where(moving, cx / cu, 0.0)
+            still = np.where(moving | (cx == 0.0), np.inf, lim / np.abs(cx))  # |cx x| <= a
+        stage = np.minimum(still.min(axis=1), _static_bound(r, w, h2[:, 0]))
+        x_max[:-1] = np.minimum(x_max[:-1], stage)
     if speed_bound is not None:
         x_max = np.minimum(x_max, np.asarray(speed_bound(grid), float) ** 2)
     return r, w, x_max

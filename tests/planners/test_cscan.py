@@ -35,6 +35,8 @@ def cscan() -> ModuleType:
 
 
 def _same(a, b) -> bool:
+    if isinstance(a, tuple):
+        return isinstance(b, tuple) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
     a, b = np.asarray(a), np.asarray(b)
     return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
@@ -67,11 +69,11 @@ def _digest(plan) -> str:
 
 @pytest.mark.parametrize("digit", [0, 3, 8])
 def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
-    """Every call of the TOPP-RA static bound and recursions and of time_at (with a jerk) in a
-    digit's plan, each replayed through both paths; and the whole plan's joint samples alike
+    """Every call of the TOPP-RA rows, static bound and recursions and of time_at (with a jerk) in
+    a digit's plan, each replayed through both paths; and the whole plan's joint samples alike
     both ways."""
     stroke = digit_trajectory(digit, np.random.default_rng(digit))
-    real = {name: getattr(path_speeds, name) for name in ("_static_bound", "_controllable", "_forward")}
+    real = {name: getattr(path_speeds, name) for name in ("_rows", "_static_bound", "_controllable", "_forward")}
     time_at = TimedPiece.time_at
     calls: dict[str, list] = {name: [] for name in (*real, "time_at")}
     for name in real:
@@ -81,8 +83,9 @@ def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
     with_c = _digest(planner.plan([stroke]))
     monkeypatch.setattr(_accel, "cscan", None)
     assert _digest(planner.plan([stroke])) == with_c
-    n = {k: len(v) // 2 for k, v in calls.items()}
-    assert n["_controllable"] > 2 and n["_forward"] == n["_static_bound"] == n["_controllable"] and n["time_at"] > 10
+    n = {k: len(v) for k, v in calls.items()}  # both plans' calls (the static bound: the Python one's)
+    assert n["_rows"] > 4 and n["_forward"] == n["_controllable"] == n["_rows"] == 2 * n["_static_bound"]
+    assert n["time_at"] > 20
     for name, fn in real.items():
         for args in calls[name]:
             assert _same(*_both(monkeypatch, cscan, fn, *args))
@@ -137,6 +140,41 @@ def test_recursions_same_floats_on_constructed_rows(cscan, monkeypatch, seed, n,
     # upper ends not from the backward pass: negative, nan and inf ones (the clamps' order)
     K = np.random.default_rng(seed).choice([-1.0, 0.0, 0.5, 2.0, np.inf, np.nan], n)
     assert _same(*_both(monkeypatch, cscan, path_speeds._forward, r, w, K, h2))
+
+
+class _Derivatives:
+    """A stand-in for a path's spline: ``path(grid, 1)``, ``path(grid, 2)`` give fixed arrays."""
+
+    def __init__(self, d1: np.ndarray, dd: np.ndarray):
+        self.d = {1: d1, 2: dd}
+
+    def __call__(self, grid: np.ndarray, nu: int) -> np.ndarray:
+        return self.d[nu]
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the Python path on 0 / 0, inf - inf
+@pytest.mark.parametrize("seed", range(8))
+def test_rows_same_floats_on_constructed_derivatives(cscan, monkeypatch, seed):
+    """The constraint rows and static bound from random q', q'' with still joints (q' = 0), rows
+    without u (q' + h q'' = 0), tiny, nan and inf derivatives, a repeated grid point and zero
+    limits; with and without a speed bound."""
+    rng = np.random.default_rng(seed)
+    n_grid, nj = int(rng.integers(1, 40)), int(rng.integers(1, 8))
+    grid = np.sort(rng.uniform(0.0, 1.0, n_grid))
+    if n_grid > 2:
+        grid[1] = grid[2]
+    d1, dd = rng.normal(0.0, 1.0, (n_grid, nj)), rng.normal(0.0, 5.0, (n_grid, nj))
+    for a in (d1, dd):
+        flat = a.reshape(-1)
+        pick = rng.random(flat.size) < 0.15
+        flat[pick] = rng.choice([0.0, 1e-14, np.nan, np.inf, -np.inf], int(pick.sum()))
+    if n_grid > 1:  # a row without u at s_1: q'(s_1) + 2 (s_1 - s_0) q''(s_1) = 0
+        d1[1, 0] = -2.0 * (grid[1] - grid[0]) * dd[1, 0]
+    vl, al = rng.uniform(0.5, 2.0, nj), rng.uniform(1.0, 10.0, nj)
+    al[0] = 0.0 if seed % 2 else al[0]
+    path = _Derivatives(d1, dd)
+    for bound in (None, path_speeds.constant_bound(rng.uniform(0.1, 1.0, n_grid))):
+        assert _same(*_both(monkeypatch, cscan, path_speeds._rows, path, grid, vl, al, bound))
 
 
 def test_forward_zero_step_raises_as_python(cscan, monkeypatch):

@@ -288,7 +288,9 @@ def test_solve1_is_np_linalg_solve():
 
 
 def test_filter_law_and_static_bound_same_floats(planner, make_random_plan, monkeypatch):
-    """Every filter_law and _static_bound call of a jerk-limited plan against the replaced code."""
+    """Every filter_law and _static_bound call of a jerk-limited plan against the replaced code
+    (the Python path, where _rows calls _static_bound; test_cscan.py compares the compiled one)."""
+    monkeypatch.setattr(_accel, "cscan", None)
     laws = _spy(monkeypatch, retime, "filter_law")
     bounds = _spy(monkeypatch, path_speeds, "_static_bound")
     planner.plan_pen_plan(make_random_plan(planner, np.random.default_rng(5)))
