@@ -153,9 +153,9 @@ static PyObject *forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs
 /* NumPy's minimum(a, b) and min reductions here: a nan wins (the values here have no -0.0). */
 static double nan_min(double a, double b) { return (a < b || isnan(a)) ? a : b; }
 
-/* _static_bound of one stage: rows r, w (m,) and h2. A nan pair term (an overflowing r_p + r_q over
- * an infinite slope) wins, as in NumPy's minimum; the reach terms are never nan. With r >= 0 (as
- * _rows gives) no -0.0 arises, so the minima's order does not matter. */
+/* planners.path_speeds._static_bound of one stage: rows r, w (m,) and h2. A nan pair term (an
+ * overflowing r_p + r_q over an infinite slope) would win, as in NumPy's minimum; the reach terms
+ * are never nan. With r >= 0 (as _rows gives) no -0.0 arises, so the minima's order does not matter. */
 static double stage_bound(const double *r, const double *w, double h2, Py_ssize_t m) {
     double pair = INFINITY, reach = INFINITY, inv = 1.0 / h2;
     for (Py_ssize_t p = 0; p < m; p++) {
@@ -176,31 +176,6 @@ static double stage_bound(const double *r, const double *w, double h2, Py_ssize_
         }
     }
     return nan_min(pair, reach);
-}
-
-/* planners.path_speeds._static_bound: static_bound(r, w, h2, out); r, w (N-1, m), h2 and out (N-1,). */
-static PyObject *static_bound(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    static const char *const names[] = {"r", "w", "h2", "out"};
-    Py_buffer v[4];
-    Py_ssize_t n[4], m;
-    if (check_args(nargs, 4, "static_bound") < 0 || get_all(args, v, n, 4, 3, names) < 0) {
-        return NULL;
-    }
-    Py_ssize_t S = n[2];
-    if (n[3] != S || row_width(n[0], n[1], S, &m) < 0 || (m == 0 && S > 0)) {
-        if (!PyErr_Occurred()) { /* NumPy: a zero-size minimum has no identity */
-            PyErr_SetString(PyExc_ValueError, "static_bound: h2 and out (N-1,), r and w (N-1, m) with m >= 1");
-        }
-        release_all(v, 4);
-        return NULL;
-    }
-    const double *r = v[0].buf, *w = v[1].buf, *h2 = v[2].buf;
-    double *out = v[3].buf;
-    for (Py_ssize_t i = 0; i < S; i++) {
-        out[i] = stage_bound(r + i * m, w + i * m, h2[i], m);
-    }
-    release_all(v, 4);
-    Py_RETURN_NONE;
 }
 
 /* One stage of _rows: its 2n bands into r, w and the stage's bound (rows without u, the overlap). */
@@ -477,8 +452,6 @@ static PyMethodDef methods[] = {
      "forward(r, w, K, h2, x_out): planners.path_speeds._forward into x_out (N,)."},
     {"rows", (PyCFunction)(void (*)(void))rows, METH_FASTCALL,
      "rows(d1, dd, grid, vl, al, r, w, x_max): planners.path_speeds._rows from q'(grid), q''(grid)."},
-    {"static_bound", (PyCFunction)(void (*)(void))static_bound, METH_FASTCALL,
-     "static_bound(r, w, h2, out): planners.path_speeds._static_bound into out (N-1,)."},
     {"time_at", (PyCFunction)(void (*)(void))time_at, METH_FASTCALL,
      "time_at(s, t, sd, sdd, sddd, s_query, out, rounds): planners.trajectory.TimedPiece.time_at into out."},
     {NULL, NULL, 0, NULL},

@@ -216,12 +216,8 @@ def _rows(
 def _static_bound(r: np.ndarray, w: np.ndarray, h2: np.ndarray) -> np.ndarray:
     """Per stage (N-1,), the largest ``x >= 0`` where every lower line ``-r_p - w_p x`` stays
     under every upper line ``r_q - w_q x`` and under nothing that ``u >= -x / h2`` (``x_{i+1} >=
-    0``) forbids: ``(w_q - w_p) x <= r_p + r_q`` and ``(w_q - 1 / h2) x <= r_q``. Compiled
-    (``planners._cscan.static_bound``: the same floats) where it was built."""
-    if _accel.cscan is not None:
-        out = np.empty(len(h2))
-        _accel.cscan.static_bound(r, w, h2, out)
-        return out
+    0``) forbids: ``(w_q - w_p) x <= r_p + r_q`` and ``(w_q - 1 / h2) x <= r_q``. (Compiled
+    within ``planners._cscan.rows``.)"""
     fin = np.isfinite(r)
     rr = np.where(fin, r, 0.0)
     ww = np.where(fin, w, 0.0)

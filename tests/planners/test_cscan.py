@@ -73,7 +73,7 @@ def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
     a digit's plan, each replayed through both paths; and the whole plan's joint samples alike
     both ways."""
     stroke = digit_trajectory(digit, np.random.default_rng(digit))
-    real = {name: getattr(path_speeds, name) for name in ("_rows", "_static_bound", "_controllable", "_forward")}
+    real = {name: getattr(path_speeds, name) for name in ("_rows", "_controllable", "_forward")}
     time_at = TimedPiece.time_at
     calls: dict[str, list] = {name: [] for name in (*real, "time_at")}
     for name in real:
@@ -83,8 +83,8 @@ def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
     with_c = _digest(planner.plan([stroke]))
     monkeypatch.setattr(_accel, "cscan", None)
     assert _digest(planner.plan([stroke])) == with_c
-    n = {k: len(v) for k, v in calls.items()}  # both plans' calls (the static bound: the Python one's)
-    assert n["_rows"] > 4 and n["_forward"] == n["_controllable"] == n["_rows"] == 2 * n["_static_bound"]
+    n = {k: len(v) for k, v in calls.items()}  # both plans' calls
+    assert n["_rows"] > 4 and n["_forward"] == n["_controllable"] == n["_rows"]
     assert n["time_at"] > 20
     for name, fn in real.items():
         for args in calls[name]:
@@ -105,7 +105,7 @@ def _rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
     x_max = rng.uniform(0.0, 4.0, n)
     h2 = rng.uniform(0.01, 0.5, n - 1)
     for a, special in (
-        (r, [np.inf, np.nan, 0.0, 1.7e308]),  # two huge ones overflow: r_p + r_q = inf
+        (r, [np.inf, np.nan, 0.0, 1.7e308]),  # near overflow
         (w, [0.0, np.inf, -np.inf, np.nan]),
         (x_max, [np.inf, np.nan, -1.0]),
     ):
@@ -119,20 +119,9 @@ def _rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize(("n", "m"), [(1, 4), (2, 3), (40, 14), (200, 0)])
 def test_recursions_same_floats_on_constructed_rows(cscan, monkeypatch, seed, n, m):
-    """The static bound and the backward and forward passes on random rows with inf / nan / zero
-    entries, no stage (N = 1), one stage and no rows (m = 0: the static bound raises, as NumPy's
-    minimum over nothing does)."""
+    """The backward and forward passes on random rows with inf / nan / zero / huge entries, no
+    stage (N = 1), one stage and no rows (m = 0)."""
     r, w, x_max, h2 = _rows(np.random.default_rng(seed), n, m)
-    if m == 0 and n > 1:
-        for c in (cscan, None):
-            monkeypatch.setattr(_accel, "cscan", c)
-            with pytest.raises(ValueError):
-                path_speeds._static_bound(r, w, h2)
-    else:
-        assert _same(*_both(monkeypatch, cscan, path_speeds._static_bound, r, w, h2))
-        h2z = h2.copy()
-        h2z[:: max(1, len(h2z) // 3)] = [0.0, np.inf, np.nan, 1e-300][seed % 4]  # 1 / h2 extremes
-        assert _same(*_both(monkeypatch, cscan, path_speeds._static_bound, r, w, h2z))
     K, K_py = _both(monkeypatch, cscan, path_speeds._controllable, r, w, x_max, h2)
     assert _same(K, K_py)
     x, x_py = _both(monkeypatch, cscan, path_speeds._forward, r, w, K, h2)
