@@ -330,6 +330,65 @@ static inline void argmax_push(ArgMax *am, double r, Py_ssize_t k, Py_ssize_t jn
     }
 }
 
+/* The ratios of one sample (NumPy's maxima, nan rules included): its velocity, acceleration and
+ * jerk ratio (the joints' largest) into r[0..2], the joint velocities into vel (or NULL), the
+ * joints' jerk ratios pushed to `am` in order. */
+static void sample_exact(const Sample *p, const double *lim, Py_ssize_t n, Py_ssize_t k, double *vel, double r[3],
+                         ArgMax *am) {
+    for (Py_ssize_t jn = 0; jn < n; jn++) {
+        Jerk jk;
+        double v, acc;
+        joint_at(p, jn, &v, &acc, &jk);
+        double rvj = fabs(v) / lim[jn], raj = acc / lim[n + jn], rjj = jerk_ratio(&jk, lim[2 * n + jn]);
+        if (vel != NULL) {
+            vel[jn] = v;
+        }
+        r[0] = jn == 0 ? rvj : np_maximum(r[0], rvj);
+        r[1] = jn == 0 ? raj : np_maximum(r[1], raj);
+        r[2] = jn == 0 ? rjj : np_maximum(r[2], rjj);
+        argmax_push(am, rjj, k, jn);
+    }
+}
+
+/* sample_exact where no nan enters a maximum, faster: plain maxima (a > b ? a : b, which is
+ * np.maximum(a, b) for a not nan), one jerk division (every j_max finite and > 0), and of the
+ * joints only the first largest jerk pushed. Returns 0, having pushed nothing, if a nan may have
+ * entered (their sum is nan: all are >= 0 or nan but for odd limits, whose -inf only makes it
+ * redo a sample); the caller then runs sample_exact. */
+static int sample_plain(const Sample *p, const double *lim, Py_ssize_t n, Py_ssize_t k, double *vel, double r[3],
+                        ArgMax *am) {
+    double probe = 0.0, rv = 0.0, ra = 0.0, rj = 0.0;
+    Py_ssize_t worst = 0;
+    for (Py_ssize_t jn = 0; jn < n; jn++) {
+        Jerk jk;
+        double v, acc;
+        joint_at(p, jn, &v, &acc, &jk);
+        const double *r4 = jk.r4;
+        double m01 = r4[0] > r4[1] ? r4[0] : r4[1], m012 = m01 > r4[2] ? m01 : r4[2];
+        double rvj = fabs(v) / lim[jn], raj = acc / lim[n + jn], rjj = (m012 > r4[3] ? m012 : r4[3]) / lim[2 * n + jn];
+        probe += ((r4[0] + r4[1]) + (r4[2] + r4[3])) + (rvj + raj);
+        if (vel != NULL) {
+            vel[jn] = v;
+        }
+        if (jn == 0) {
+            rv = rvj, ra = raj, rj = rjj;
+        } else {
+            rv = rv > rvj ? rv : rvj;
+            ra = ra > raj ? ra : raj;
+            worst = rjj > rj ? jn : worst;
+            rj = rj > rjj ? rj : rjj;
+        }
+    }
+    if (probe != probe) {
+        return 0;
+    }
+    r[0] = rv, r[1] = ra, r[2] = rj;
+    if (!am->stop && (!am->started || rj > am->best)) {
+        am->best = rj, am->k = k, am->jn = worst, am->started = 1;
+    }
+    return 1;
+}
+
 /* Whether the time-law part dominates the worst jerk (sample k, joint jn), on its first side
  * with the largest ratio (np.argmax over the four). */
 static int law_dominated(const Spline *sp, const double *lw, const double *sd3, Py_ssize_t m, Py_ssize_t k,
@@ -371,25 +430,17 @@ static PyObject *ratios(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     double *rv = v[5].buf, *ra = rv + m, *rj = rv + 2 * m, *vel_out = v[6].buf;
     Searches q = searches_of(&sp);
     ArgMax am = {0.0, 0, 0, 0, 0};
+    int plain = 1;
+    for (Py_ssize_t jn = 0; jn < sp.n; jn++) {
+        plain &= lim[2 * sp.n + jn] > 0.0 && lim[2 * sp.n + jn] < INFINITY;
+    }
     for (Py_ssize_t k = 0; k < m; k++) {
         Sample p = sample_of(&sp, &q, lw, sd3, m, k);
-        double rvk = 0.0, rak = 0.0, rjk = 0.0;
-        for (Py_ssize_t jn = 0; jn < sp.n; jn++) {
-            Jerk jk;
-            double vel, acc;
-            joint_at(&p, jn, &vel, &acc, &jk);
-            double rvj = fabs(vel) / lim[jn], raj = acc / lim[sp.n + jn], rjj = jerk_ratio(&jk, lim[2 * sp.n + jn]);
-            if (vel_out != NULL) {
-                vel_out[k * sp.n + jn] = vel;
-            }
-            rvk = jn == 0 ? rvj : np_maximum(rvk, rvj);
-            rak = jn == 0 ? raj : np_maximum(rak, raj);
-            rjk = jn == 0 ? rjj : np_maximum(rjk, rjj);
-            argmax_push(&am, rjj, k, jn);
+        double r[3] = {0.0, 0.0, 0.0}, *vel = vel_out != NULL ? vel_out + k * sp.n : NULL;
+        if (!plain || !sample_plain(&p, lim, sp.n, k, vel, r, &am)) {
+            sample_exact(&p, lim, sp.n, k, vel, r, &am);
         }
-        rv[k] = rvk;
-        ra[k] = rak;
-        rj[k] = rjk;
+        rv[k] = r[0], ra[k] = r[1], rj[k] = r[2];
     }
     int dominated = law_dominated(&sp, lw, sd3, m, am.k, am.jn);
     release_all(v, 7);

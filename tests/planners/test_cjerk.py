@@ -12,6 +12,7 @@ skip there would hide a broken build.
 from __future__ import annotations
 
 import importlib
+import itertools
 import os
 from types import ModuleType
 
@@ -167,10 +168,10 @@ def test_odd_limits_same(cjerk, monkeypatch):
     """Zero, negative, inf and nan limits: the jerk ratio's four divisions, not one."""
     piece = _piece(3, 25)
     v, a, j = _limits(7)
-    for bad in (0.0, -3.0, np.inf, np.nan):
+    for bad, at in itertools.product((0.0, -3.0, np.inf, np.nan), (2, 6)):  # 6: the last joint's -0.0 ratio
         for lim in (v, a, j):
             odd = lim.copy()
-            odd[2] = bad
+            odd[at] = bad
             limits = tuple(odd if x is lim else x for x in (v, a, j))
             _check_both(monkeypatch, cjerk, piece, limits=limits, tip=0.5, rate=500.0)
     _check_both(monkeypatch, cjerk, piece, limits=(v, a, -j), rate=500.0)  # every joint's: the largest of four
@@ -198,28 +199,53 @@ def test_zero_length_end_interval_same(cjerk, monkeypatch):
     _check_both(monkeypatch, cjerk, piece)
 
 
-def _tied_piece() -> TimedPiece:
-    """Two joints, one sample at knot 1 (s = 0, sd = 1, sddd 0 right and -6 left of it) where all
-    jerk ratios are 3: joint 0 has q' = 1, q''' = 3 (its four sides 3 + 0, 3 - 6, 3 + 0, 3 - 6:
-    the shape dominates the first, the law the second), joint 1 q' = 0.5 and q''' = 0 (the law
-    dominates its largest side)."""
-    path = CubicSpline([0.0, 1.0], np.zeros((2, 2)))
+def _tied_piece(n: int) -> TimedPiece:
+    """Two joints (and n - 2 at rest), one sample at knot 1 (s = 0, sd = 1, sddd 0 right and -6
+    left of it) where all jerk ratios are 3: joint 0 has q' = 1, q''' = 3 (its four sides 3 + 0,
+    3 - 6, 3 + 0, 3 - 6: the shape dominates the first, the law the second), joint 1 q' = 0.5
+    and q''' = 0 (the law dominates its largest side)."""
+    path = CubicSpline([0.0, 1.0], np.zeros((2, n)))
     path.c[:, 0, 0] = [0.5, 0.0, 1.0, 0.0]
     path.c[:, 0, 1] = [0.0, 0.0, 0.5, 0.0]
     t, s, sd = np.array([0.0, 0.1, 0.2]), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
     return TimedPiece(0.0, t, s, sd, np.zeros(2), path, True, np.array([-6.0, 0.0]))
 
 
-def test_tied_worst_jerk_same(cjerk, monkeypatch):
+def _tie_limits(n: int, exact: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit limits of n joints; ``exact``: the last joint's j_max inf (the kernel then takes the
+    maxima with NumPy's nan rules and four jerk divisions, its path for such limits and for nan)."""
+    ones = np.ones(n)
+    return ones, ones, np.where(np.arange(n) == n - 1, np.inf, 1.0) if exact else ones
+
+
+@pytest.mark.parametrize("exact", [False, True])
+def test_tied_worst_jerk_same(cjerk, monkeypatch, exact):
     """Ties between joints and between the four sides with different dominant parts: the first
     joint and its first side (np.argmax), so the shape dominates (the last would say the law)."""
-    piece, ones = _tied_piece(), np.ones(2)
+    piece = _tied_piece(3 if exact else 2)
+    limits = _tie_limits(piece.path.c.shape[2], exact)
     tl = np.array([0.1])
     for with_vel in (False, True):
-        compiled, python = _both(monkeypatch, cjerk, _ratios, piece, tl, ones, ones, ones, with_vel)
+        compiled, python = _both(monkeypatch, cjerk, _ratios, piece, tl, *limits, with_vel)
         assert _differ(compiled, python, _RATIO_FIELDS) == []
         assert compiled.rj_worst == 3.0 and not compiled.law_dominated
-    _check_both(monkeypatch, cjerk, piece, limits=(ones, ones, ones))
+    _check_both(monkeypatch, cjerk, piece, limits=limits)
+
+
+@pytest.mark.parametrize("exact", [False, True])
+def test_tie_across_samples_same(cjerk, monkeypatch, exact):
+    """One joint (q' = 1, q''' = 3 at s = 0; and one at rest) and two samples whose jerk ratio is
+    3: at t = 0 the shape part (sd = 1, no path jerk), at knot 1 the law part (sd = 0, sddd = 3
+    right of it): the first sample's (np.argmax), in either order."""
+    path = CubicSpline([0.0, 1.0], np.zeros((2, 2)))
+    path.c[:, 0, 0] = [0.5, 0.0, 1.0, 0.0]
+    t, s, sd = np.array([0.0, 0.1, 0.2, 0.3]), np.array([0.0, 0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0, 0.0])
+    piece = TimedPiece(0.0, t, s, sd, np.zeros(3), path, True, np.array([0.0, 3.0, 0.0]))
+    limits = _tie_limits(2, exact)
+    for tl, dominated in ((np.array([0.0, 0.1]), False), (np.array([0.1, 0.0]), True)):
+        compiled, python = _both(monkeypatch, cjerk, _ratios, piece, tl, *limits, False)
+        assert _differ(compiled, python, _RATIO_FIELDS) == []
+        assert compiled.rj_worst == 3.0 and compiled.law_dominated == dominated
 
 
 def test_signed_zeros_same(cjerk, monkeypatch):
