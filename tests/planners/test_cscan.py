@@ -142,25 +142,28 @@ class _Derivatives:
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the Python path on 0 / 0, inf - inf
-@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("seed", range(24))
 def test_rows_same_floats_on_constructed_derivatives(cscan, monkeypatch, seed):
     """The constraint rows and static bound from random q', q'' with still joints (q' = 0), rows
     without u (q' + h q'' = 0), tiny, nan and inf derivatives, a repeated grid point and zero
-    limits; with and without a speed bound."""
+    limits; with and without a speed bound. Seeds 16-23: clean, one or two joints (the reach
+    of ``x_{i+1} >= 0`` binds more often)."""
     rng = np.random.default_rng(seed)
-    n_grid, nj = int(rng.integers(1, 40)), int(rng.integers(1, 8))
+    clean = seed >= 16
+    n_grid, nj = int(rng.integers(1 + 19 * clean, 40)), int(rng.integers(1, 3 if clean else 8))
     grid = np.sort(rng.uniform(0.0, 1.0, n_grid))
     if n_grid > 2:
         grid[1] = grid[2]
     d1, dd = rng.normal(0.0, 1.0, (n_grid, nj)), rng.normal(0.0, 5.0, (n_grid, nj))
+    d1 *= rng.choice([1.0, 1e-2], d1.shape)  # slow rows: the reach of x_{i+1} >= 0 binds there
     for a in (d1, dd):
         flat = a.reshape(-1)
-        pick = rng.random(flat.size) < 0.15
+        pick = rng.random(flat.size) < (0.0 if clean else 0.15)
         flat[pick] = rng.choice([0.0, 1e-14, np.nan, np.inf, -np.inf], int(pick.sum()))
     if n_grid > 1:  # a row without u at s_1: q'(s_1) + 2 (s_1 - s_0) q''(s_1) = 0
         d1[1, 0] = -2.0 * (grid[1] - grid[0]) * dd[1, 0]
     vl, al = rng.uniform(0.5, 2.0, nj), rng.uniform(1.0, 10.0, nj)
-    al[0] = 0.0 if seed % 2 else al[0]
+    al[0] = 0.0 if seed % 2 and not clean else al[0]
     path = _Derivatives(d1, dd)
     for bound in (None, path_speeds.constant_bound(rng.uniform(0.1, 1.0, n_grid))):
         assert _same(*_both(monkeypatch, cscan, path_speeds._rows, path, grid, vl, al, bound))
