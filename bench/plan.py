@@ -1,7 +1,7 @@
 """Benchmark of planning one digit: per-stage wall times and the plan's quality, per robot.
 
     python bench/plan.py [--repeats 5] [--robots iiwa,panda,ur5e] [--height-mm 40] [--no-compare]
-    python bench/plan.py --ab {local,smoothing,solver,c} [--repeats 3]
+    python bench/plan.py --ab {local,smoothing,solver,c,cscan} [--repeats 3]
     python bench/plan.py --baseline REV [--repeats 3]
 
 Issue 13's goal, printed per robot with PASS/FAIL: ik + retime of the shipped (jerk-limited)
@@ -142,15 +142,20 @@ def _variants(which: str, planner: Planner) -> dict[str, Callable[[], object]]:
     if which == "solver":
         toppra = dataclasses.replace(base, retime=dataclasses.replace(rs, solver="toppra"))
         return {"reachability": lambda: use(base), "toppra": lambda: use(toppra)}
-    if which == "c":
-        compiled = _accel.cscan
-        if compiled is None:
-            raise SystemExit("bench/plan.py: --ab c needs planners._cscan (built by pip install; HANDWRITE_NO_C unset)")
-        return {
-            "compiled (planners._cscan)": lambda: setattr(_accel, "cscan", compiled),
-            "Python (HANDWRITE_NO_C=1)": lambda: setattr(_accel, "cscan", None),
-        }
-    raise SystemExit(f"bench/plan.py: --ab must be one of local, smoothing, solver, c, got {which!r}")
+    if which in ("c", "cscan"):  # every compiled module (HANDWRITE_NO_C=1's switch), or planners._cscan alone
+        compiled = {n: getattr(_accel, n) for n in (_accel.__all__ if which == "c" else ["cscan"])}
+        if None in compiled.values():
+            raise SystemExit(
+                f"bench/plan.py: --ab {which} needs {sorted(compiled)} built (pip install; HANDWRITE_NO_C unset)"
+            )
+
+        def use(on: bool) -> None:
+            for n, module in compiled.items():
+                setattr(_accel, n, module if on else None)
+
+        names = ", ".join(f"planners._{n}" for n in compiled)
+        return {f"compiled ({names})": lambda: use(True), f"Python (no {names})": lambda: use(False)}
+    raise SystemExit(f"bench/plan.py: --ab must be one of local, smoothing, solver, c, cscan, got {which!r}")
 
 
 def _ab(which: str, names: list[str], digits: list[np.ndarray], repeats: int) -> None:
@@ -345,10 +350,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-compare", action="store_true", help="skip the jerk-free and Ruckig comparison")
     ap.add_argument(
         "--ab",
-        choices=("local", "smoothing", "solver", "c"),
+        choices=("local", "smoothing", "solver", "c", "cscan"),
         help="only the CPU, wall time, goal figure and duration ratios with / without the local slow-down, the "
-        "stroke smoothing, the structured TOPP-RA solver (against the toppra library) or the compiled kernels "
-        "(planners._cscan against the Python code), plan by plan in turn",
+        "stroke smoothing, the structured TOPP-RA solver (against the toppra library), the compiled kernels "
+        "(c: all of planners._accel's modules, as HANDWRITE_NO_C=1 switches them; cscan: planners._cscan alone; "
+        "against the Python code), plan by plan in turn",
     )
     ap.add_argument("--local-ab", action="store_const", const="local", dest="ab", help="the same as --ab local")
     ap.add_argument("--baseline", metavar="REV", help="this tree against REV's planners/ (see above)")
