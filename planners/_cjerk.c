@@ -11,7 +11,9 @@
  * a nan bound (the lower one first), else a nan x, else x < lo ? lo : (x > hi ? hi : x);
  * np.searchsorted is NumPy's binary search (nan sorts last), including its start from the
  * previous key's bounds; reductions over the joints run joint by joint, as NumPy reduces along
- * the first axis; np.argmax keeps the first largest value or the first nan.
+ * the first axis; np.argmax keeps the first largest value or the first nan. A sample where no
+ * nan enters a maximum takes plain maxima and one jerk division instead (sample_plain: the same
+ * floats there).
  *
  * x ** 3, the cube root and the largest ratios stay in NumPy (where they can differ by CPU: SVML
  * loops, nan payloads of SIMD reductions); everything else of the check is here.
