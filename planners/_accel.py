@@ -17,7 +17,7 @@ __all__ = ["cjerk", "cscan"]
 cjerk: ModuleType | None
 """planners._cjerk: the dense jerk check's kernel (``planners.retime._check_ratios_c``)."""
 cscan: ModuleType | None
-"""planners._cscan: the TOPP-RA recursions and ``TimedPiece.time_at``'s Newton rounds."""
+"""planners._cscan: TOPP-RA's rows and recursions (``planners.path_speeds``) and ``TimedPiece.time_at``."""
 
 
 def _compiled(name: str) -> ModuleType | None:
