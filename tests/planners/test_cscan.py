@@ -97,7 +97,7 @@ def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
         assert _same(*_both(monkeypatch, cscan, time_at, piece, beyond))
 
 
-def _rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
+def _random_rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
     """Random recursion inputs (r, w (n-1, m), x_max (n,), h2 (n-1,)) with inf, nan, 0, huge and
     negative entries mixed in (r >= 0 or not finite, as in a plan's rows)."""
     r = rng.uniform(0.0, 3.0, (n - 1, m))
@@ -121,7 +121,7 @@ def _rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
 def test_recursions_same_floats_on_constructed_rows(cscan, monkeypatch, seed, n, m):
     """The backward and forward passes on random rows with inf / nan / zero / huge entries, no
     stage (N = 1), one stage and no rows (m = 0)."""
-    r, w, x_max, h2 = _rows(np.random.default_rng(seed), n, m)
+    r, w, x_max, h2 = _random_rows(np.random.default_rng(seed), n, m)
     K, K_py = _both(monkeypatch, cscan, path_speeds._controllable, r, w, x_max, h2)
     assert _same(K, K_py)
     x, x_py = _both(monkeypatch, cscan, path_speeds._forward, r, w, K, h2)
@@ -171,7 +171,7 @@ def test_rows_same_floats_on_constructed_derivatives(cscan, monkeypatch, seed):
 
 def test_forward_zero_step_raises_as_python(cscan, monkeypatch):
     """A zero grid step: Python's float division raises ZeroDivisionError; so does the C pass."""
-    r, w, x_max, h2 = _rows(np.random.default_rng(0), 6, 2)
+    r, w, x_max, h2 = _random_rows(np.random.default_rng(0), 6, 2)
     h2[2] = 0.0
     K = path_speeds._controllable(r, w, x_max, h2)
     for c in (cscan, None):
@@ -258,3 +258,5 @@ def test_bad_arguments_raise(cscan):
         cscan.controllable(np.zeros((3, 2)), np.zeros((3, 2)), a, np.ones(3), ro)
     with pytest.raises(TypeError):
         cscan.time_at(a, a, a, a[:3], a[:3], a)
+    with pytest.raises(ValueError):  # r (N-1, 2n) given as (N-1, n)
+        cscan.rows(np.zeros((4, 2)), np.zeros((4, 2)), a, np.ones(2), np.ones(2), np.empty((3, 2)), np.empty((3, 2)), a)
