@@ -5,191 +5,19 @@
  * the same floating-point operations in the same order (built with -O2 -ffp-contract=off
  * -fno-fast-math: no FMA, no reassociation), so the same floats bit for bit, nan and inf included
  * (tests/planners/test_cjerk.py compares both on every call of real plans). NumPy's element rules
- * are kept where they decide a float: np.maximum / np.minimum return their first argument if it is
- * nan, else the second if that is nan, else the larger (smaller) one, the second on a tie (so
- * np.maximum(-0.0, 0.0) is 0.0); planners._np.clip (NumPy's clip ufunc with scalar bounds) returns
- * a nan bound (the lower one first), else a nan x, else x < lo ? lo : (x > hi ? hi : x);
- * np.searchsorted is NumPy's binary search (nan sorts last), including its start from the
- * previous key's bounds; reductions over the joints run joint by joint, as NumPy reduces along
- * the first axis; np.argmax keeps the first largest value or the first nan. A sample where no
- * nan enters a maximum takes plain maxima and one jerk division instead (sample_plain: the same
- * floats there).
+ * are kept where they decide a float: np.maximum / np.minimum, planners._np.clip with scalar
+ * bounds, np.searchsorted's own search (all in planners/_ckernels.h, shared with planners._cscan);
+ * reductions over the joints run joint by joint, as NumPy reduces along the first axis;
+ * np.argmax keeps the first largest value or the first nan. A sample where no nan enters a
+ * maximum takes plain maxima and one jerk division instead (sample_plain: the same floats there).
  *
  * x ** 3, the cube root and the largest ratios stay in NumPy (where they can differ by CPU: SVML
  * loops, nan payloads of SIMD reductions); everything else of the check is here.
  *
- * Arrays come through the buffer protocol: C-contiguous float64 ("d"), the outputs allocated by
- * the caller (np.empty) and written here. CPython's C API only, no NumPy headers.
+ * Arrays come through the buffer protocol (planners/_ckernels.h's get_all): C-contiguous float64,
+ * the outputs allocated by the caller. CPython's C API only, no NumPy headers.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
-#include <math.h>
-#include <string.h>
-
-/* ---- NumPy's element rules ---------------------------------------------------------------- */
-
-static inline double np_maximum(double a, double b) { return (a > b) | (a != a) ? a : b; }
-
-static inline double np_minimum(double a, double b) { return (a < b) | (a != a) ? a : b; }
-
-static inline double np_clip(double x, double lo, double hi) {
-    if (isnan(lo)) {
-        return lo;
-    }
-    if (isnan(hi)) {
-        return hi;
-    }
-    if (isnan(x)) {
-        return x;
-    }
-    double r = x < lo ? lo : x;
-    return r > hi ? hi : r;
-}
-
-static inline Py_ssize_t clip_index(Py_ssize_t i, Py_ssize_t lo, Py_ssize_t hi) {
-    Py_ssize_t r = i > lo ? i : lo;
-    return r < hi ? r : hi;
-}
-
-/* NumPy's sort order of floats: nan after everything. */
-static inline int less(double a, double b) { return a < b || (b != b && a == a); }
-
-/* np.searchsorted(arr, keys) one key at a time, in the keys' order. On an array sorted in
- * NumPy's order the answer is where `cmp(arr[p], key)` turns false (cmp: arr[p] <= key for
- * side="right", arr[p] < key for "left"), found here by galloping from the previous answer (the
- * keys mostly come in runs); on any other array NumPy's own search, which narrows each search to
- * the previous key's bounds. */
-typedef struct {
-    const double *arr;
-    Py_ssize_t len, lo, hi;
-    double last;
-    int right, started, sorted;
-} Search;
-
-static int is_sorted(const double *arr, Py_ssize_t len) {
-    for (Py_ssize_t k = 1; k < len; k++) {
-        if (less(arr[k], arr[k - 1])) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
-static Search search_of(const double *arr, Py_ssize_t len, int right, int sorted) {
-    Search q = {arr, len, 0, len, 0.0, right, 0, sorted};
-    return q;
-}
-
-static inline int search_cmp(const Search *q, double a, double b) { return q->right ? !less(b, a) : less(a, b); }
-
-/* The first p in [a, b] with cmp(arr[p], key) false (b: none), given cmp true below a. */
-static inline Py_ssize_t bisect(const Search *q, Py_ssize_t a, Py_ssize_t b, double key) {
-    while (a < b) {
-        Py_ssize_t mid = a + ((b - a) >> 1);
-        if (search_cmp(q, q->arr[mid], key)) {
-            a = mid + 1;
-        } else {
-            b = mid;
-        }
-    }
-    return a;
-}
-
-static Py_ssize_t search_sorted(Search *q, double key) {
-    const double *arr = q->arr;
-    Py_ssize_t n = q->len, p = q->lo, a, b, step = 1;
-    if (p < n && search_cmp(q, arr[p], key)) { /* the answer is above p */
-        a = p + 1;
-        while (a + step - 1 < n && search_cmp(q, arr[a + step - 1], key)) {
-            a += step;
-            step <<= 1;
-        }
-        b = a + step - 1 < n ? a + step - 1 : n;
-    } else { /* at p or below */
-        b = p;
-        while (b - step >= 0 && !search_cmp(q, arr[b - step], key)) {
-            b -= step;
-            step <<= 1;
-        }
-        a = b - step + 1 > 0 ? b - step + 1 : 0;
-    }
-    q->lo = bisect(q, a, b, key);
-    return q->lo;
-}
-
-static Py_ssize_t search_next(Search *q, double key) {
-    if (q->sorted) {
-        return search_sorted(q, key);
-    }
-    if (!q->started) {
-        q->last = key;
-        q->started = 1;
-    }
-    if (search_cmp(q, q->last, key)) {
-        q->hi = q->len;
-    } else {
-        q->lo = 0;
-        q->hi = q->hi < q->len ? q->hi + 1 : q->len;
-    }
-    q->last = key;
-    q->lo = q->hi = bisect(q, q->lo, q->hi, key);
-    return q->lo;
-}
-
-/* ---- buffers ------------------------------------------------------------------------------- */
-
-/* One float64 buffer of `obj`, C-contiguous (writable when asked); its element count in *n.
- * None gives an empty view (buf NULL, *n = -1) where `optional`. */
-static int get_doubles(PyObject *obj, Py_buffer *view, int writable, int optional, Py_ssize_t *n, const char *name) {
-    if (optional && obj == Py_None) {
-        memset(view, 0, sizeof(*view));
-        *n = -1;
-        return 0;
-    }
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) < 0) {
-        return -1;
-    }
-    if (view->itemsize != 8 || view->format == NULL || strcmp(view->format, "d") != 0) {
-        PyErr_Format(PyExc_TypeError, "%s: a float64 array is needed", name);
-        PyBuffer_Release(view);
-        return -1;
-    }
-    *n = view->len / 8;
-    return 0;
-}
-
-static void release_all(Py_buffer *views, int count) {
-    for (int k = 0; k < count; k++) {
-        if (views[k].obj != NULL) {
-            PyBuffer_Release(&views[k]);
-        }
-    }
-}
-
-/* Buffers of `count` objects; spec[k] is "r" (read), "w" (written), "o" (read, or None), "p"
- * (written, or None). */
-static int get_all(PyObject *const *objs, Py_ssize_t nargs, Py_buffer *views, Py_ssize_t *n, int count,
-                   const char *spec, const char *const *names, const char *fname) {
-    if (nargs != count) {
-        PyErr_Format(PyExc_TypeError, "%s takes %d arguments (%zd given)", fname, count, nargs);
-        return -1;
-    }
-    for (int k = 0; k < count; k++) {
-        int writable = spec[k] == 'w' || spec[k] == 'p', optional = spec[k] == 'o' || spec[k] == 'p';
-        if (get_doubles(objs[k], &views[k], writable, optional, &n[k], names[k]) < 0) {
-            release_all(views, k);
-            return -1;
-        }
-    }
-    return 0;
-}
-
-static PyObject *bad_sizes(Py_buffer *views, int count, const char *message) {
-    release_all(views, count);
-    PyErr_SetString(PyExc_ValueError, message);
-    return NULL;
-}
+#include "_ckernels.h"
 
 /* ---- the time law -------------------------------------------------------------------------- */
 
@@ -200,7 +28,7 @@ static PyObject *law(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     static const char *const names[] = {"tl", "t", "s", "sd", "sdd", "sddd", "out"};
     Py_buffer v[7];
     Py_ssize_t n[7];
-    if (get_all(args, nargs, v, n, 7, "rrrrrow", names, "law") < 0) {
+    if (check_args(nargs, 7, "law") < 0 || get_all(args, v, n, 7, "rrrrrow", names) < 0) {
         return NULL;
     }
     Py_ssize_t m = n[0], N = n[1], nl = N - 1;
@@ -210,17 +38,17 @@ static PyObject *law(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     const double *tl = v[0].buf, *t = v[1].buf, *sk = v[2].buf, *sdk = v[3].buf, *sdd = v[4].buf, *sddd = v[5].buf;
     double *s = v[6].buf, *sd = s + m, *sdd_out = s + 2 * m, *jerk = s + 3 * m, *jerk_left = s + 4 * m;
     double t_end = t[N - 1], s_lo = sk[0], s_hi = sk[N - 1];
-    int sorted = is_sorted(t, N);
+    int sorted = np_is_sorted(t, N);
     Search right = search_of(t, N, 1, sorted), left = search_of(t, N, 0, sorted);
     for (Py_ssize_t k = 0; k < m; k++) {
         double tk = np_clip(tl[k], 0.0, t_end);
-        Py_ssize_t i = clip_index(search_next(&right, tk) - 1, 0, nl - 1);
+        Py_ssize_t i = np_clip_index(search_next(&right, tk) - 1, 0, nl - 1);
         double tau = tk - t[i], a = sdd[i], j = sddd != NULL ? sddd[i] : 0.0;
         sd[k] = np_maximum(sdk[i] + tau * (a + 0.5 * j * tau), 0.0);
         s[k] = np_clip(sk[i] + tau * (sdk[i] + tau * (0.5 * a + j * tau / 6.0)), s_lo, s_hi);
         sdd_out[k] = a + j * tau;
         jerk[k] = j;
-        Py_ssize_t il = clip_index(search_next(&left, tl[k]) - 1, 0, nl - 1);
+        Py_ssize_t il = np_clip_index(search_next(&left, tl[k]) - 1, 0, nl - 1);
         jerk_left[k] = sddd != NULL ? sddd[il] : 0.0;
     }
     release_all(v, 7);
@@ -261,7 +89,7 @@ typedef struct {
 } Searches;
 
 static Searches searches_of(const Spline *sp) {
-    Search fresh = search_of(sp->x, sp->K + 1, 1, is_sorted(sp->x, sp->K + 1));
+    Search fresh = search_of(sp->x, sp->K + 1, 1, np_is_sorted(sp->x, sp->K + 1));
     Searches q = {fresh, fresh, fresh};
     return q;
 }
@@ -271,9 +99,9 @@ static Sample sample_of(const Spline *sp, Searches *q, const double *lw, const d
     const double *x = sp->x;
     Py_ssize_t K = sp->K, n = sp->n, last = K - 1;
     double s = lw[k];
-    Py_ssize_t i = clip_index(search_next(&q->at, s) - 1, 0, last);
-    Py_ssize_t lo = clip_index(search_next(&q->before, np_maximum(s - sp->eps, x[0])) - 1, 0, last);
-    Py_ssize_t hi = clip_index(search_next(&q->after, np_minimum(s + sp->eps, x[K])) - 1, 0, last);
+    Py_ssize_t i = np_clip_index(search_next(&q->at, s) - 1, 0, last);
+    Py_ssize_t lo = np_clip_index(search_next(&q->before, np_maximum(s - sp->eps, x[0])) - 1, 0, last);
+    Py_ssize_t hi = np_clip_index(search_next(&q->after, np_minimum(s + sp->eps, x[K])) - 1, 0, last);
     Sample p = {sp->c + i * n, sp->c + (K + i) * n, sp->c + (2 * K + i) * n, {sp->c + lo * n, sp->c + hi * n},
                 s - x[i], lw[m + k], lw[2 * m + k], {lw[3 * m + k], lw[4 * m + k]}, sd3[k]};
     return p;
@@ -420,7 +248,7 @@ static PyObject *ratios(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Py_buffer v[7];
     Py_ssize_t n[7];
     Spline sp;
-    if (get_all(args, nargs, v, n, 7, "rrrrrwp", names, "ratios") < 0) {
+    if (check_args(nargs, 7, "ratios") < 0 || get_all(args, v, n, 7, "rrrrrwp", names) < 0) {
         return NULL;
     }
     Py_ssize_t m = n[3];

@@ -5,56 +5,14 @@
  * -ffp-contract=off -fno-fast-math: no FMA, no reassociation), so the same floats bit for bit,
  * nan and inf included (tests/planners/test_cscan.py compares both on every call of real plans).
  *
+ * NumPy's rules that decide a float here (np.minimum / np.maximum, planners._np.clip with scalar
+ * and with array bounds, np.searchsorted's own search) and the buffer-protocol argument parsing
+ * are planners/_ckernels.h's, shared with planners._cjerk.
+ *
  * Arrays come through the buffer protocol: C-contiguous float64 ("d"), the outputs allocated by
  * the caller (np.empty) and written here. CPython's C API only, no NumPy headers.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
-#include <math.h>
-#include <string.h>
-
-/* One float64 buffer of `obj`, C-contiguous (writable when asked); its element count in *n. */
-static int get_doubles(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t *n, const char *name) {
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) < 0) {
-        return -1;
-    }
-    if (view->itemsize != 8 || view->format == NULL || strcmp(view->format, "d") != 0) {
-        PyErr_Format(PyExc_TypeError, "%s: a float64 array is needed", name);
-        PyBuffer_Release(view);
-        return -1;
-    }
-    *n = view->len / 8;
-    return 0;
-}
-
-/* Buffers of `count` objects (the first `n_in` read-only, the rest written), element counts in n[]. */
-static int get_all(PyObject *const *objs, Py_buffer *views, Py_ssize_t *n, int count, int n_in,
-                   const char *const *names) {
-    for (int k = 0; k < count; k++) {
-        if (get_doubles(objs[k], &views[k], k >= n_in, &n[k], names[k]) < 0) {
-            for (int j = 0; j < k; j++) {
-                PyBuffer_Release(&views[j]);
-            }
-            return -1;
-        }
-    }
-    return 0;
-}
-
-static void release_all(Py_buffer *views, int count) {
-    for (int k = 0; k < count; k++) {
-        PyBuffer_Release(&views[k]);
-    }
-}
-
-static int check_args(Py_ssize_t nargs, Py_ssize_t want, const char *fname) {
-    if (nargs != want) {
-        PyErr_Format(PyExc_TypeError, "%s takes %zd arguments (%zd given)", fname, want, nargs);
-        return -1;
-    }
-    return 0;
-}
+#include "_ckernels.h"
 
 /* Rows r, w (N-1, m): m from the sizes, checked against the stage count. */
 static int row_width(Py_ssize_t nr, Py_ssize_t nw, Py_ssize_t stages, Py_ssize_t *m) {
@@ -71,7 +29,7 @@ static PyObject *controllable(PyObject *self, PyObject *const *args, Py_ssize_t 
     static const char *const names[] = {"r", "w", "x_max", "h2", "K"};
     Py_buffer v[5];
     Py_ssize_t n[5], m;
-    if (check_args(nargs, 5, "controllable") < 0 || get_all(args, v, n, 5, 4, names) < 0) {
+    if (check_args(nargs, 5, "controllable") < 0 || get_all(args, v, n, 5, "rrrrw", names) < 0) {
         return NULL;
     }
     Py_ssize_t N = n[2];
@@ -114,7 +72,7 @@ static PyObject *forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     static const char *const names[] = {"r", "w", "K", "h2", "x"};
     Py_buffer v[5];
     Py_ssize_t n[5], m;
-    if (check_args(nargs, 5, "forward") < 0 || get_all(args, v, n, 5, 4, names) < 0) {
+    if (check_args(nargs, 5, "forward") < 0 || get_all(args, v, n, 5, "rrrrw", names) < 0) {
         return NULL;
     }
     Py_ssize_t N = n[2];
@@ -150,9 +108,6 @@ static PyObject *forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
-/* NumPy's minimum(a, b) and min reductions here: a nan wins (the values here have no -0.0). */
-static double nan_min(double a, double b) { return (a < b || isnan(a)) ? a : b; }
-
 /* planners.path_speeds._static_bound of one stage: rows r, w (m,) and h2. A nan pair term (an
  * overflowing r_p + r_q over an infinite slope) would win, as in NumPy's minimum; the reach terms
  * are never nan. With r >= 0 (as _rows gives) no -0.0 arises, so the minima's order does not matter. */
@@ -166,16 +121,16 @@ static double stage_bound(const double *r, const double *w, double h2, Py_ssize_
             if (isfinite(r[q])) {
                 double slope = fabs(w[q] - w[p]);
                 if (slope > 0.0) {
-                    pair = nan_min(pair, (r[p] + r[q]) / slope);
+                    pair = np_minimum(pair, (r[p] + r[q]) / slope);
                 }
             }
         }
         double c = w[p] - inv;
         if (c > 0.0) {
-            reach = nan_min(reach, r[p] / c);
+            reach = np_minimum(reach, r[p] / c);
         }
     }
-    return nan_min(pair, reach);
+    return np_minimum(pair, reach);
 }
 
 /* One stage of _rows: its 2n bands into r, w and the stage's bound (rows without u, the overlap). */
@@ -190,9 +145,9 @@ static double stage_rows(const double *d1, const double *dd, Py_ssize_t nj, doub
         int moving = fabs(cu) > 1e-12 * (fabs(cx) + 1.0);
         r[k] = moving ? al[j] / fabs(cu) : INFINITY;
         w[k] = moving ? cx / cu : 0.0;
-        still = nan_min(still, (moving || cx == 0.0) ? INFINITY : al[j] / fabs(cx)); /* |cx x| <= a */
+        still = np_minimum(still, (moving || cx == 0.0) ? INFINITY : al[j] / fabs(cx)); /* |cx x| <= a */
     }
-    return nan_min(still, stage_bound(r, w, h2, 2 * nj));
+    return np_minimum(still, stage_bound(r, w, h2, 2 * nj));
 }
 
 /* planners.path_speeds._rows after the path's derivatives: rows(d1, dd, grid, vl, al, r, w, x_max);
@@ -202,15 +157,13 @@ static PyObject *rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     static const char *const names[] = {"d1", "dd", "grid", "vl", "al", "r", "w", "x_max"};
     Py_buffer v[8];
     Py_ssize_t n[8];
-    if (check_args(nargs, 8, "rows") < 0 || get_all(args, v, n, 8, 5, names) < 0) {
+    if (check_args(nargs, 8, "rows") < 0 || get_all(args, v, n, 8, "rrrrrwww", names) < 0) {
         return NULL;
     }
     Py_ssize_t N = n[2], nj = n[3];
     if (N < 1 || nj < 1 || n[4] != nj || n[0] != N * nj || n[1] != N * nj || n[5] != (N - 1) * 2 * nj ||
         n[6] != n[5] || n[7] != N) {
-        PyErr_SetString(PyExc_ValueError, "rows: d1, dd (N, n), grid (N,), vl, al (n,), r, w (N-1, 2n), x_max (N,)");
-        release_all(v, 8);
-        return NULL;
+        return bad_sizes(v, 8, "rows: d1, dd (N, n), grid (N,), vl, al (n,), r, w (N-1, 2n), x_max (N,)");
     }
     const double *d1 = v[0].buf, *dd = v[1].buf, *grid = v[2].buf, *vl = v[3].buf, *al = v[4].buf;
     double *r = v[5].buf, *w = v[6].buf, *x_max = v[7].buf;
@@ -218,60 +171,17 @@ static PyObject *rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         double best = INFINITY;
         for (Py_ssize_t j = 0; j < nj; j++) {
             double a = d1[i * nj + j], q = vl[j] / fabs(a);
-            best = nan_min(best, a != 0.0 ? q * q : INFINITY);
+            best = np_minimum(best, a != 0.0 ? q * q : INFINITY);
         }
         x_max[i] = best;
     }
     for (Py_ssize_t i = 0; i < N - 1; i++) {
         double h2 = 2.0 * (grid[i + 1] - grid[i]);
         double stage = stage_rows(d1 + i * nj, dd + i * nj, nj, h2, al, r + i * 2 * nj, w + i * 2 * nj);
-        x_max[i] = nan_min(x_max[i], stage);
+        x_max[i] = np_minimum(x_max[i], stage);
     }
     release_all(v, 8);
     Py_RETURN_NONE;
-}
-
-/* NumPy's clip(x, lo, hi) with an array hi (and a scalar lo): NaN x, lo or hi gives NaN, and
- * of two equal floats (0.0 and -0.0) the bound is kept. */
-static double clip_array(double x, double lo, double hi) {
-    double y = isnan(x) ? x : (x > lo ? x : lo);
-    return isnan(y) ? y : (y < hi ? y : hi);
-}
-
-/* NumPy's clip(x, lo, hi) with scalar lo and hi (its scalar path): of two equal floats x is kept. */
-static double clip_scalars(double x, double lo, double hi) {
-    double y = (x < lo || isnan(lo)) ? lo : x;
-    return (y > hi || isnan(hi)) ? hi : y;
-}
-
-/* NumPy's less_equal for floats (nan after everything): searchsorted's side="right" order. */
-static int less_equal(double a, double b) { return !(b < a || (isnan(a) && !isnan(b))); }
-
-/* np.searchsorted(s, keys, side="right"), key by key, NumPy's own search (numpy/_core/src/npysort/
- * binsearch.cpp): its bounds carried from the key before, so unsorted or nan-holding s give its
- * indices too. */
-typedef struct {
-    Py_ssize_t lo, hi;
-    double last;
-} Search;
-
-static Py_ssize_t search_right(Search *S, const double *s, Py_ssize_t N, double key) {
-    if (less_equal(S->last, key)) {
-        S->hi = N;
-    } else {
-        S->lo = 0;
-        S->hi = S->hi < N ? S->hi + 1 : N;
-    }
-    S->last = key;
-    while (S->lo < S->hi) {
-        Py_ssize_t mid = S->lo + ((S->hi - S->lo) >> 1);
-        if (less_equal(s[mid], key)) {
-            S->lo = mid + 1;
-        } else {
-            S->hi = mid;
-        }
-    }
-    return S->lo;
 }
 
 /* The lanes of TimedPiece.time_at: interval k, offset d, tolerance, and the law's coefficients. */
@@ -306,7 +216,7 @@ static int newton_round(const Lanes *L, const char *moving, const double *h, con
         double x = tau[l];
         double f = cubic(L, l, x);
         double v = x - f / (L->sd[k] + x * (L->sdd[k] + 0.5 * L->sddd[k] * x));
-        v = (isfinite(v) && moving[l]) ? clip_array(v, 0.0, h[l]) : x;
+        v = (isfinite(v) && moving[l]) ? np_clip_array(v, 0.0, h[l]) : x;
         nt[l] = v;
         same &= same_bits(v, x);
     }
@@ -389,15 +299,13 @@ static PyObject *time_at(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         return NULL;
     }
     long rounds = PyLong_AsLong(args[7]);
-    if ((rounds == -1 && PyErr_Occurred()) || get_all(args, v, n, 7, 6, names) < 0) {
+    if ((rounds == -1 && PyErr_Occurred()) || get_all(args, v, n, 7, "rrrrrrw", names) < 0) {
         return NULL;
     }
     int rounds_max = rounds < 0 ? 0 : (rounds > 1000 ? 1000 : (int)rounds);
     Py_ssize_t N = n[0], M = n[5];
     if (N < 2 || n[1] != N || n[2] != N || n[3] != N - 1 || n[4] != N - 1 || n[6] != M) {
-        PyErr_SetString(PyExc_ValueError, "time_at: s, t, sd (N,), sdd, sddd (N-1,) with N >= 2, out like s_query");
-        release_all(v, 7);
-        return NULL;
+        return bad_sizes(v, 7, "time_at: s, t, sd (N,), sdd, sddd (N-1,) with N >= 2, out like s_query");
     }
     const double *s = v[0].buf, *t = v[1].buf, *sq_in = v[5].buf;
     double *out = v[6].buf;
@@ -412,18 +320,19 @@ static PyObject *time_at(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_ssize_t *k = (Py_ssize_t *)(hi + M), *left = k + M;
     char *moving = (char *)(left + M);
     Lanes L = {v[2].buf, v[3].buf, v[4].buf, k, d, tol};
-    Search S = {0, N, M > 0 ? clip_scalars(sq_in[0], s[0], s[N - 1]) : 0.0};
+    /* np.searchsorted(s, sq, side="right") by NumPy's own search (sorted 0): as fast here as galloping
+     * after a sortedness pass (measured), and the index NumPy gives on any knots. */
+    Search S = search_of(s, N, 1, 0);
     for (Py_ssize_t l = 0; l < M; l++) {
-        double q = clip_scalars(sq_in[l], s[0], s[N - 1]);
-        Py_ssize_t i = search_right(&S, s, N, q) - 1;
-        i = i < 0 ? 0 : (i > N - 2 ? N - 2 : i);
+        double q = np_clip(sq_in[l], s[0], s[N - 1]);
+        Py_ssize_t i = np_clip_index(search_next(&S, q) - 1, 0, N - 2);
         k[l] = i;
         d[l] = q - s[i];
         h[l] = t[i + 1] - t[i];
         double sdi = L.sd[i], a = L.sdd[i];
         double r = sdi * sdi + 2.0 * a * d[l];
-        double den = sdi + sqrt(r < 0.0 ? 0.0 : r); /* np.maximum(r, 0): nan stays */
-        double tau = clip_array(den > 0 ? 2.0 * d[l] / den : 0.5 * h[l], 0.0, h[l]);
+        double den = sdi + sqrt(np_maximum(r, 0.0));
+        double tau = np_clip_array(den > 0 ? 2.0 * d[l] / den : 0.5 * h[l], 0.0, h[l]);
         tol[l] = 1e-14 * (fabs(s[i + 1] - s[i]) + 1e-300);
         int end = q >= s[N - 1];
         if (end) {
