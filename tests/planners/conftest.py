@@ -1,6 +1,11 @@
-"""Shared planners fixtures: one reusable planner per robot and random reachable pen paths."""
+"""Shared planners fixtures: one reusable planner per robot, random reachable pen paths, and the
+compiled kernels (``cscan``, ``cjerk``)."""
 
 from __future__ import annotations
+
+import importlib
+import os
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -90,3 +95,26 @@ def tiny_moves() -> tuple[RobotSpec, JointPath]:
     q = np.array([q0, q0, q0, q0 + 1e-6, q0 + 1e-6, q0 + 1e-6])
     pts = np.array([p0, p0, p0, p0 + [1e-6, 0, 0], p0 + [1e-6, 0, 0], p0 + [1e-6, 0, 0]])
     return spec, joint_path_of(spec, q, pts, breaks=[0, 2, 3, 5])
+
+
+def _compiled(name: str) -> ModuleType:
+    """``planners.<name>``, imported directly (also under HANDWRITE_NO_C=1). Missing, it fails the
+    test under CI (``CI=true``: a skip there would hide a broken build) and skips it elsewhere."""
+    try:
+        return importlib.import_module(f"planners.{name}")
+    except ImportError as exc:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"planners.{name} is not built under CI ({exc}): the install lost the C extension")
+        pytest.skip(f"planners.{name} is not built ({exc}; no C compiler at install?): the Python path only")
+
+
+@pytest.fixture(scope="module")
+def cscan() -> ModuleType:
+    """The compiled ``planners._cscan`` (see :func:`_compiled`)."""
+    return _compiled("_cscan")
+
+
+@pytest.fixture(scope="module")
+def cjerk() -> ModuleType:
+    """The compiled ``planners._cjerk`` (see :func:`_compiled`)."""
+    return _compiled("_cjerk")

@@ -11,9 +11,7 @@ skip there would hide a broken build.
 
 from __future__ import annotations
 
-import importlib
 import itertools
-import os
 from types import ModuleType
 
 import numpy as np
@@ -27,17 +25,6 @@ from planners.trajectory import TimedPiece
 
 _CHECK_FIELDS = ("rv", "ra", "rj", "law_dominated", "s", "sd", "stretch")
 _RATIO_FIELDS = ("s", "sd", "rv", "ra", "rj", "rj_worst", "law_dominated", "vel")
-
-
-@pytest.fixture(scope="module")
-def cjerk() -> ModuleType:
-    """The compiled module (imported directly: also under HANDWRITE_NO_C=1)."""
-    try:
-        return importlib.import_module("planners._cjerk")
-    except ImportError as exc:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"planners._cjerk is not built under CI ({exc}): the install lost the C extension")
-        pytest.skip(f"planners._cjerk is not built ({exc}; no C compiler at install?): the Python path only")
 
 
 def _same(a, b) -> bool:

@@ -11,8 +11,6 @@ a skip there would hide a broken build.
 from __future__ import annotations
 
 import hashlib
-import importlib
-import os
 from types import ModuleType
 
 import numpy as np
@@ -21,17 +19,6 @@ import pytest
 from handwriting.digits import digit_trajectory
 from planners import _accel, path_speeds, trajectory
 from planners.trajectory import TimedPiece, sample_times
-
-
-@pytest.fixture(scope="module")
-def cscan() -> ModuleType:
-    """The compiled module (imported directly: also under HANDWRITE_NO_C=1)."""
-    try:
-        return importlib.import_module("planners._cscan")
-    except ImportError as exc:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"planners._cscan is not built under CI ({exc}): the install lost the C extension")
-        pytest.skip(f"planners._cscan is not built ({exc}; no C compiler at install?): the Python path only")
 
 
 def _same(a, b) -> bool:
