@@ -99,12 +99,15 @@ def tiny_moves() -> tuple[RobotSpec, JointPath]:
 
 def _compiled(name: str) -> ModuleType:
     """``planners.<name>``, imported directly (also under HANDWRITE_NO_C=1). Missing, it fails the
-    test under CI (``CI=true``: a skip there would hide a broken build) and skips it elsewhere."""
+    test where ``HANDWRITE_REQUIRE_C=1`` (.ci/run sets it where a C compiler is present: a skip
+    there would hide a broken build) and skips it elsewhere."""
     try:
         return importlib.import_module(f"planners.{name}")
     except ImportError as exc:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"planners.{name} is not built under CI ({exc}): the install lost the C extension")
+        if os.environ.get("HANDWRITE_REQUIRE_C") == "1":
+            pytest.fail(
+                f"planners.{name} is not built ({exc}) but HANDWRITE_REQUIRE_C=1: the install lost the C extension"
+            )
         pytest.skip(f"planners.{name} is not built ({exc}; no C compiler at install?): the Python path only")
 
 

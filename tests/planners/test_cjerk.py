@@ -5,8 +5,8 @@ compiled module and through the Python code (``planners._accel.cjerk`` set to No
 the bytes of every field - on every ``_jerk_check`` call of real plans (all robots, several
 digits, with and without a tip speed limit) and on constructed pieces no plan makes (two grid
 points, no path jerk, nan and inf in the law or the limits, unsorted knots, ties in the maxima,
-sample times beyond the piece). Under CI (``CI=true``) a missing extension fails these tests: a
-skip there would hide a broken build.
+sample times beyond the piece). With ``HANDWRITE_REQUIRE_C=1`` (CI, where a C compiler is
+present) a missing extension fails these tests: a skip there would hide a broken build.
 """
 
 from __future__ import annotations

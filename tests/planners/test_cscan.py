@@ -4,8 +4,8 @@ The Python functions are the reference: each test runs a kernel's call through t
 module and through the Python code (``planners._accel.cscan`` set to None) and compares the
 bytes - on every call of real plans (all robots, several digits) and on constructed inputs no
 plan reaches (nan and inf lanes, queries at and beyond the ends, two-point pieces, Newton's
-two-cycles that end in bisection). Under CI (``CI=true``) a missing extension fails these tests:
-a skip there would hide a broken build.
+two-cycles that end in bisection). With ``HANDWRITE_REQUIRE_C=1`` (CI, where a C compiler is
+present) a missing extension fails these tests: a skip there would hide a broken build.
 """
 
 from __future__ import annotations
