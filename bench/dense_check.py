@@ -2,7 +2,7 @@
 
     python bench/dense_check.py [--robots iiwa,panda,ur5e] [--repeats 7] [--plan-repeats 3]
 
-For each robot: every ``planners.retime._jerk_check`` call of the shipped plans of the digits 0-9
+For each robot: every ``planners.retime.jerk_check`` call of the shipped plans of the digits 0-9
 (bench/plan.py's s-MNIST paths, seed 0) is captured, then replayed ``repeats`` times through
 both paths in turn (the order swapped every round), CPU time per round; it prints the median CPU
 of a check and of a plan's checks for each path and their ratio, and whether every field of
@@ -41,18 +41,18 @@ _FIELDS = ("rv", "ra", "rj", "law_dominated", "s", "sd", "stretch")
 def _captured(planner: Planner, digits: list[np.ndarray]) -> list[tuple]:
     """The arguments of every dense check of the digits' plans."""
     calls: list[tuple] = []
-    real = retime._jerk_check
+    real = retime.jerk_check
 
     def spy(*args):
         calls.append(args)
         return real(*args)
 
-    retime._jerk_check = spy  # type: ignore[assignment]
+    retime.jerk_check = spy  # type: ignore[assignment]
     try:
         for stroke in digits:
             planner.plan([stroke])
     finally:
-        retime._jerk_check = real
+        retime.jerk_check = real
     return calls
 
 
@@ -69,7 +69,7 @@ def _replay(calls: list[tuple], kernels: dict, repeats: int) -> dict[str, list[f
             _accel.cjerk = kernels[k]
             t0 = time.process_time()
             for args in calls:
-                retime._jerk_check(*args)
+                retime.jerk_check(*args)
             cpu[k].append(time.process_time() - t0)
     return cpu
 
@@ -80,7 +80,7 @@ def _checks(name: str, calls: list[tuple], kernels: dict, repeats: int, n_plans:
         out = {}
         for k, mod in kernels.items():
             _accel.cjerk = mod
-            out[k] = retime._jerk_check(*args)
+            out[k] = retime.jerk_check(*args)
         a, b = out.values()
         same += all(_same(getattr(a, f), getattr(b, f)) for f in _FIELDS)
     cpu = _replay(calls, kernels, repeats)
@@ -94,7 +94,7 @@ def _checks(name: str, calls: list[tuple], kernels: dict, repeats: int, n_plans:
 
 
 def _samples(piece, v_max, a_max, j_max, rate_hz, *_) -> int:
-    """The sample count of a check (_jerk_check's: the rate, the law's knots, the breakpoints)."""
+    """The sample count of a check (jerk_check's: the rate, the law's knots, the breakpoints)."""
     return max(math.ceil(piece.duration * rate_hz) + 1, 2) + len(piece.t) + len(piece.path.x)
 
 
@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     compiled = _accel.cjerk
     if compiled is None:
         raise SystemExit("bench/dense_check.py: needs planners._cjerk (built by pip install; HANDWRITE_NO_C unset)")
-    kernels = {"NumPy (retime._check_ratios)": None, "compiled (planners._cjerk)": compiled}
+    kernels = {"NumPy (planners.dense_check.check_ratios)": None, "compiled (planners._cjerk)": compiled}
     rng = np.random.default_rng(0)
     digits = [digit_trajectory(d, rng) for d in range(10)]
     print(f"dense jerk checks of the digits 0-9, {args.repeats} replays per path, alternating ({load_average()})")

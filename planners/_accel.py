@@ -15,7 +15,7 @@ from types import ModuleType
 __all__ = ["cjerk", "cscan"]
 
 cjerk: ModuleType | None
-"""planners._cjerk: the dense jerk check's kernel (``planners.retime._check_ratios_c``)."""
+"""planners._cjerk: the dense jerk check's kernel (``planners.dense_check.check_ratios_c``)."""
 cscan: ModuleType | None
 """planners._cscan: TOPP-RA's rows and recursions (``planners.path_speeds``) and ``TimedPiece.time_at``."""
 

@@ -1,8 +1,8 @@
 """planners._cjerk (the dense jerk check's optional C kernel) gives the Python code's floats, bit for bit.
 
-``planners.retime._check_ratios`` (NumPy) is the reference: each test runs a check through the
+``planners.dense_check.check_ratios`` (NumPy) is the reference: each test runs a check through the
 compiled module and through the Python code (``planners._accel.cjerk`` set to None) and compares
-the bytes of every field - on every ``_jerk_check`` call of real plans (all robots, several
+the bytes of every field - on every ``jerk_check`` call of real plans (all robots, several
 digits, with and without a tip speed limit) and on constructed pieces no plan makes (two grid
 points, no path jerk, nan and inf in the law or the limits, unsorted knots, ties in the maxima,
 sample times beyond the piece). With ``HANDWRITE_REQUIRE_C=1`` (CI, where a C compiler is
@@ -19,7 +19,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from handwriting.digits import digit_trajectory
-from planners import _accel, retime
+from planners import _accel, dense_check, retime
 from planners._spline import breakpoints, coefficients
 from planners.trajectory import TimedPiece
 
@@ -51,13 +51,13 @@ def test_jerk_check_same_on_real_plans(planner, cjerk, monkeypatch, digit):
     """Every dense check of a digit's plan (and, for digit 3, of its plan under a tip speed limit:
     Drake's tip gain on the kernel's velocities), replayed through both paths: every field."""
     calls: list[tuple] = []
-    real = retime._jerk_check
+    real = retime.jerk_check
 
     def spy(*args):
         calls.append(args)
         return real(*args)
 
-    monkeypatch.setattr(retime, "_jerk_check", spy)
+    monkeypatch.setattr(retime, "jerk_check", spy)
     monkeypatch.setattr(_accel, "cjerk", cjerk)
     stroke = digit_trajectory(digit, np.random.default_rng(digit))
     planner.plan([stroke])
@@ -108,10 +108,10 @@ def _limits(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _check_both(monkeypatch, cjerk, piece: TimedPiece, limits=None, tip=None, rate: float = 2000.0) -> None:
-    """_jerk_check of ``piece`` both ways (tip: None, or a tip speed limit with sd as the tip
+    """jerk_check of ``piece`` both ways (tip: None, or a tip speed limit with sd as the tip
     speed), every field; and the ratios at random times inside and beyond the piece."""
     v, a, j = _limits(piece.path.c.shape[2]) if limits is None else limits
-    compiled, python = _both(monkeypatch, cjerk, retime._jerk_check, piece, v, a, j, rate, tip, None, 1.001)
+    compiled, python = _both(monkeypatch, cjerk, dense_check.jerk_check, piece, v, a, j, rate, tip, None, 1.001)
     assert _differ(compiled, python, _CHECK_FIELDS) == []
     rng = np.random.default_rng(len(piece.t))
     x, span = piece.path.x, piece.path.x[-1] - piece.path.x[0]
@@ -123,7 +123,7 @@ def _check_both(monkeypatch, cjerk, piece: TimedPiece, limits=None, tip=None, ra
 
 
 def _ratios(piece, tl, v, a, j, with_vel):
-    fn = retime._check_ratios if _accel.cjerk is None else retime._check_ratios_c
+    fn = dense_check.check_ratios if _accel.cjerk is None else dense_check.check_ratios_c
     return fn(piece, tl, v, a, j, with_vel)
 
 

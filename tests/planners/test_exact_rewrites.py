@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from planners import _accel, path_speeds, retime, trajectory
+from planners import _accel, dense_check, path_speeds, retime, trajectory
 from planners._np import clip, solve1
 from planners._spline import d3_sides_by_joint, d12_by_joint
 from planners.ik import JointPathSolver
@@ -134,8 +134,8 @@ def _jerk_check_before(
     tip_speed_limit: float | None,
     tip_gain: TipGain | None,
     target: float,
-) -> retime._Check:
-    """retime._jerk_check before P2 of issue 13 ((len(tl), n) arrays from four CubicSpline calls)."""
+) -> dense_check.Check:
+    """planners.dense_check.jerk_check (then retime._jerk_check) before P2 of issue 13 ((len(tl), n) arrays from four CubicSpline calls)."""
     n = max(int(math.ceil(piece.duration * rate_hz)) + 1, 2)
     tl = np.concatenate([np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(piece.path.x)])
     s, sd, sdd, sddd = piece.law(tl)
@@ -166,7 +166,7 @@ def _jerk_check_before(
     shape, law_part = shapes[m // 2], laws[m % 2]
     rj = rj_all.max(axis=1)
     stretch = np.maximum(np.maximum(rv / target, np.sqrt(ra / target)), np.cbrt(rj / target))
-    return retime._Check(
+    return dense_check.Check(
         float(rv.max()), float(ra.max()), float(rj_all[k]), bool(abs(law_part[k]) >= abs(shape[k])), s, sd, stretch
     )
 
@@ -320,7 +320,7 @@ def test_spline_derivatives_by_joint_are_scipys(planner, make_random_plan):
 def test_jerk_check_same_floats(planner, make_random_plan, monkeypatch):
     """Every dense jerk check of two plans (the default and one with a tip speed limit) against
     the replaced code, every field."""
-    checks = _spy(monkeypatch, retime, "_jerk_check")
+    checks = _spy(monkeypatch, retime, "jerk_check")
     pen_plan = make_random_plan(planner, np.random.default_rng(17))
     planner.plan_pen_plan(pen_plan)
     planner.plan_pen_plan(pen_plan, tip_speed_limit=0.05)
@@ -368,7 +368,7 @@ def test_lowered_cap_same_floats_on_random_checks(seed):
     for n_bad in (1, 7, m):
         stretch = np.ones(m)
         stretch[rng.choice(m, n_bad, replace=False)] = rng.uniform(1.01, 3.0, n_bad)
-        check = retime._Check(0.0, 0.0, 0.0, False, s, sd, stretch)
+        check = dense_check.Check(0.0, 0.0, 0.0, False, s, sd, stretch)
         for w in (0.0, 0.02, 0.5):
             cap = retime._lowered_cap(grid, sd_grid, check, w)
             assert _same(cap, _lowered_cap_before(grid, sd_grid, check, w))
