@@ -10,6 +10,7 @@ from types import ModuleType
 import numpy as np
 import pytest
 
+from planners import _accel
 from planners.demo_paths import random_stroke
 from planners.ik import JointPath
 from planners.pen_plan import PenPlan, digit_scale
@@ -121,3 +122,34 @@ def cscan() -> ModuleType:
 def cjerk() -> ModuleType:
     """The compiled ``planners._cjerk`` (see :func:`_compiled`)."""
     return _compiled("_cjerk")
+
+
+def _same_bytes(a, b) -> bool:
+    """The same shape, dtype and bytes (tuples element by element)."""
+    if isinstance(a, tuple):
+        return isinstance(b, tuple) and len(a) == len(b) and all(_same_bytes(x, y) for x, y in zip(a, b))
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+@pytest.fixture
+def both_ways(monkeypatch):
+    """``both_ways(module, fn, *args, fields=None)``: ``fn(*args)`` with the compiled ``module``
+    as ``planners._accel``'s name for it, then with None there (the Python code); asserts that
+    both give the same bytes (of each of ``fields`` for a dataclass result) and returns the
+    compiled result."""
+
+    def run(module: ModuleType, fn, *args, fields: tuple[str, ...] | None = None):
+        name = module.__name__.rsplit(".", 1)[-1].lstrip("_")
+        monkeypatch.setattr(_accel, name, module)
+        compiled = fn(*args)
+        monkeypatch.setattr(_accel, name, None)
+        python = fn(*args)
+        monkeypatch.setattr(_accel, name, module)
+        if fields is None:
+            assert _same_bytes(compiled, python)
+        else:
+            assert [f for f in fields if not _same_bytes(getattr(compiled, f), getattr(python, f))] == []
+        return compiled
+
+    return run

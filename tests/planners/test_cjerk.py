@@ -12,7 +12,6 @@ present) a missing extension fails these tests: a skip there would hide a broken
 from __future__ import annotations
 
 import itertools
-from types import ModuleType
 
 import numpy as np
 import pytest
@@ -27,27 +26,8 @@ _CHECK_FIELDS = ("rv", "ra", "rj", "law_dominated", "s", "sd", "stretch")
 _RATIO_FIELDS = ("s", "sd", "rv", "ra", "rj", "rj_worst", "law_dominated", "vel")
 
 
-def _same(a, b) -> bool:
-    a, b = np.asarray(a), np.asarray(b)
-    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
-
-
-def _both(monkeypatch, cjerk: ModuleType, fn, *args):
-    """``fn(*args)`` through the compiled kernel and through the Python code."""
-    monkeypatch.setattr(_accel, "cjerk", cjerk)
-    compiled = fn(*args)
-    monkeypatch.setattr(_accel, "cjerk", None)
-    python = fn(*args)
-    monkeypatch.setattr(_accel, "cjerk", cjerk)
-    return compiled, python
-
-
-def _differ(a, b, fields) -> list[str]:
-    return [f for f in fields if not _same(getattr(a, f), getattr(b, f))]
-
-
 @pytest.mark.parametrize("digit", [0, 3, 8])
-def test_jerk_check_same_on_real_plans(planner, cjerk, monkeypatch, digit):
+def test_jerk_check_same_on_real_plans(planner, cjerk, both_ways, monkeypatch, digit):
     """Every dense check of a digit's plan (and, for digit 3, of its plan under a tip speed limit:
     Drake's tip gain on the kernel's velocities), replayed through both paths: every field."""
     calls: list[tuple] = []
@@ -67,8 +47,7 @@ def test_jerk_check_same_on_real_plans(planner, cjerk, monkeypatch, digit):
     assert n_plain >= 4 and (digit != 3 or len(calls) > n_plain)
     assert any(args[5] is not None and args[6] is not None for args in calls) == (digit == 3)
     for args in calls:
-        compiled, python = _both(monkeypatch, cjerk, real, *args)
-        assert _differ(compiled, python, _CHECK_FIELDS) == []
+        both_ways(cjerk, real, *args, fields=_CHECK_FIELDS)
 
 
 def test_spline_arrays_are_scipys():
@@ -107,19 +86,17 @@ def _limits(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.linspace(1.0, 2.0, n), np.linspace(5.0, 8.0, n), np.linspace(50.0, 80.0, n)
 
 
-def _check_both(monkeypatch, cjerk, piece: TimedPiece, limits=None, tip=None, rate: float = 2000.0) -> None:
+def _check_both(both_ways, cjerk, piece: TimedPiece, limits=None, tip=None, rate: float = 2000.0) -> None:
     """jerk_check of ``piece`` both ways (tip: None, or a tip speed limit with sd as the tip
     speed), every field; and the ratios at random times inside and beyond the piece."""
     v, a, j = _limits(piece.path.c.shape[2]) if limits is None else limits
-    compiled, python = _both(monkeypatch, cjerk, dense_check.jerk_check, piece, v, a, j, rate, tip, None, 1.001)
-    assert _differ(compiled, python, _CHECK_FIELDS) == []
+    both_ways(cjerk, dense_check.jerk_check, piece, v, a, j, rate, tip, None, 1.001, fields=_CHECK_FIELDS)
     rng = np.random.default_rng(len(piece.t))
     x, span = piece.path.x, piece.path.x[-1] - piece.path.x[0]
     near = piece.time_at(np.concatenate([x - 5e-9 * span, x + 5e-9 * span]))  # q''' just off its jumps
     tl = np.concatenate([rng.uniform(-0.1, piece.duration + 0.1, 50), near, [np.nan, np.inf, -np.inf, -0.0]])
     for with_vel in (False, True):
-        compiled, python = _both(monkeypatch, cjerk, _ratios, piece, tl, v, a, j, with_vel)
-        assert _differ(compiled, python, _RATIO_FIELDS) == []
+        both_ways(cjerk, _ratios, piece, tl, v, a, j, with_vel, fields=_RATIO_FIELDS)
 
 
 def _ratios(piece, tl, v, a, j, with_vel):
@@ -130,28 +107,28 @@ def _ratios(piece, tl, v, a, j, with_vel):
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize("jerk", [True, False])
 @pytest.mark.parametrize("n_grid", [2, 3, 40])
-def test_constructed_pieces_same(cjerk, monkeypatch, seed, jerk, n_grid):
+def test_constructed_pieces_same(cjerk, both_ways, seed, jerk, n_grid):
     """Random laws of 2, 3 and 40 grid points, with a path jerk and without (sddd None: TOPP-RA's
     law), on splines of 2 to 9 waypoints, with and without a tip speed limit."""
     piece = _piece(seed, n_grid, jerk, k=2 + 7 * (seed % 2) if seed < 2 else 5)
-    _check_both(monkeypatch, cjerk, piece)
-    _check_both(monkeypatch, cjerk, piece, tip=0.3)
+    _check_both(both_ways, cjerk, piece)
+    _check_both(both_ways, cjerk, piece, tip=0.3)
 
 
 @pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning", "ignore:divide by zero:RuntimeWarning")
 @pytest.mark.parametrize("field", ["sd", "sdd", "sddd", "s", "t"])
 @pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
-def test_nan_and_inf_in_a_law_same(cjerk, monkeypatch, field, value):
+def test_nan_and_inf_in_a_law_same(cjerk, both_ways, field, value):
     """One nan or inf knot of the law (in t: knots out of order, NumPy's search order then)."""
     piece = _piece(7, 30)
     getattr(piece, field)[11] = value
     if field == "t":
         piece.t[5:9] = piece.t[5:9][::-1].copy()
-    _check_both(monkeypatch, cjerk, piece, rate=500.0)
+    _check_both(both_ways, cjerk, piece, rate=500.0)
 
 
 @pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning", "ignore:divide by zero:RuntimeWarning")
-def test_odd_limits_same(cjerk, monkeypatch):
+def test_odd_limits_same(cjerk, both_ways):
     """Zero, negative, inf and nan limits: the jerk ratio's four divisions, not one."""
     piece = _piece(3, 25)
     v, a, j = _limits(7)
@@ -160,11 +137,11 @@ def test_odd_limits_same(cjerk, monkeypatch):
             odd = lim.copy()
             odd[at] = bad
             limits = tuple(odd if x is lim else x for x in (v, a, j))
-            _check_both(monkeypatch, cjerk, piece, limits=limits, tip=0.5, rate=500.0)
-    _check_both(monkeypatch, cjerk, piece, limits=(v, a, -j), rate=500.0)  # every joint's: the largest of four
+            _check_both(both_ways, cjerk, piece, limits=limits, tip=0.5, rate=500.0)
+    _check_both(both_ways, cjerk, piece, limits=(v, a, -j), rate=500.0)  # every joint's: the largest of four
 
 
-def test_ties_same(cjerk, monkeypatch):
+def test_ties_same(cjerk, both_ways):
     """Equal joints (the same spline column and limits: the first joint with the largest jerk),
     a constant path jerk (the four one-sided jerks equal: the first side), a zero jerk law."""
     piece = _piece(5, 20, k=5, n=3)
@@ -172,18 +149,18 @@ def test_ties_same(cjerk, monkeypatch):
     twins = CubicSpline(piece.path.x, np.hstack([y, y]))
     v, a, j = (np.tile(lim, 2) for lim in _limits(3))
     tied = TimedPiece(0.0, piece.t, piece.s, piece.sd, piece.sdd, twins, True, np.full(19, 7.0))
-    _check_both(monkeypatch, cjerk, tied, limits=(v, a, j))
+    _check_both(both_ways, cjerk, tied, limits=(v, a, j))
     flat = TimedPiece(0.0, piece.t, piece.s, np.zeros(20), np.zeros(19), twins, True, np.zeros(19))
-    _check_both(monkeypatch, cjerk, flat, limits=(v, a, j))
+    _check_both(both_ways, cjerk, flat, limits=(v, a, j))
 
 
-def test_zero_length_end_interval_same(cjerk, monkeypatch):
+def test_zero_length_end_interval_same(cjerk, both_ways):
     """The law's last interval of zero duration: times past the end find it from the left on the
     unclipped times (the clipped end time would find the one before)."""
     piece = _piece(4, 15)
     piece.t[-1] = piece.t[-2]
     piece.sddd[-2] = 1e12  # the interval before: a jerk that would show
-    _check_both(monkeypatch, cjerk, piece)
+    _check_both(both_ways, cjerk, piece)
 
 
 def _tied_piece(n: int) -> TimedPiece:
@@ -206,21 +183,20 @@ def _tie_limits(n: int, exact: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 @pytest.mark.parametrize("exact", [False, True])
-def test_tied_worst_jerk_same(cjerk, monkeypatch, exact):
+def test_tied_worst_jerk_same(cjerk, both_ways, exact):
     """Ties between joints and between the four sides with different dominant parts: the first
     joint and its first side (np.argmax), so the shape dominates (the last would say the law)."""
     piece = _tied_piece(3 if exact else 2)
     limits = _tie_limits(piece.path.c.shape[2], exact)
     tl = np.array([0.1])
     for with_vel in (False, True):
-        compiled, python = _both(monkeypatch, cjerk, _ratios, piece, tl, *limits, with_vel)
-        assert _differ(compiled, python, _RATIO_FIELDS) == []
+        compiled = both_ways(cjerk, _ratios, piece, tl, *limits, with_vel, fields=_RATIO_FIELDS)
         assert compiled.rj_worst == 3.0 and not compiled.law_dominated
-    _check_both(monkeypatch, cjerk, piece, limits=limits)
+    _check_both(both_ways, cjerk, piece, limits=limits)
 
 
 @pytest.mark.parametrize("exact", [False, True])
-def test_tie_across_samples_same(cjerk, monkeypatch, exact):
+def test_tie_across_samples_same(cjerk, both_ways, exact):
     """One joint (q' = 1, q''' = 3 at s = 0; and one at rest) and two samples whose jerk ratio is
     3: at t = 0 the shape part (sd = 1, no path jerk), at knot 1 the law part (sd = 0, sddd = 3
     right of it): the first sample's (np.argmax), in either order."""
@@ -230,19 +206,18 @@ def test_tie_across_samples_same(cjerk, monkeypatch, exact):
     piece = TimedPiece(0.0, t, s, sd, np.zeros(3), path, True, np.array([0.0, 3.0, 0.0]))
     limits = _tie_limits(2, exact)
     for tl, dominated in ((np.array([0.0, 0.1]), False), (np.array([0.1, 0.0]), True)):
-        compiled, python = _both(monkeypatch, cjerk, _ratios, piece, tl, *limits, False)
-        assert _differ(compiled, python, _RATIO_FIELDS) == []
+        compiled = both_ways(cjerk, _ratios, piece, tl, *limits, False, fields=_RATIO_FIELDS)
         assert compiled.rj_worst == 3.0 and compiled.law_dominated == dominated
 
 
-def test_signed_zeros_same(cjerk, monkeypatch):
+def test_signed_zeros_same(cjerk, both_ways):
     """-0.0 where NumPy keeps it: a law knot s = -0.0 reached with a negative speed (clip keeps
     x = -0.0 against a bound of 0.0) and a joint whose spline coefficients are -0.0 at the start
     (q' = 0.0 + -0.0 is 0.0, and so is its velocity)."""
     piece = _piece(9, 12)
     piece.s[1], piece.sd[1] = -0.0, -1.0
     piece.path.c[:, 0, 0] = -0.0
-    _check_both(monkeypatch, cjerk, piece, tip=0.5)
+    _check_both(both_ways, cjerk, piece, tip=0.5)
 
 
 def test_bad_arguments_raise(cjerk):

@@ -11,7 +11,6 @@ present) a missing extension fails these tests: a skip there would hide a broken
 from __future__ import annotations
 
 import hashlib
-from types import ModuleType
 
 import numpy as np
 import pytest
@@ -19,23 +18,6 @@ import pytest
 from handwriting.digits import digit_trajectory
 from planners import _accel, path_speeds, trajectory
 from planners.trajectory import TimedPiece, sample_times
-
-
-def _same(a, b) -> bool:
-    if isinstance(a, tuple):
-        return isinstance(b, tuple) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
-    a, b = np.asarray(a), np.asarray(b)
-    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
-
-
-def _both(monkeypatch, cscan: ModuleType, fn, *args):
-    """``fn(*args)`` through the compiled module and through the Python code."""
-    monkeypatch.setattr(_accel, "cscan", cscan)
-    compiled = fn(*args)
-    monkeypatch.setattr(_accel, "cscan", None)
-    python = fn(*args)
-    monkeypatch.setattr(_accel, "cscan", cscan)
-    return compiled, python
 
 
 def _record(monkeypatch, owner, name: str, calls: list) -> None:
@@ -55,7 +37,7 @@ def _digest(plan) -> str:
 
 
 @pytest.mark.parametrize("digit", [0, 3, 8])
-def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
+def test_kernels_same_floats_on_real_plans(planner, cscan, both_ways, monkeypatch, digit):
     """Every call of the TOPP-RA rows, static bound and recursions and of time_at (with a jerk) in
     a digit's plan, each replayed through both paths; and the whole plan's joint samples alike
     both ways."""
@@ -75,13 +57,13 @@ def test_kernels_same_floats_on_real_plans(planner, cscan, monkeypatch, digit):
     assert n["time_at"] > 20
     for name, fn in real.items():
         for args in calls[name]:
-            assert _same(*_both(monkeypatch, cscan, fn, *args))
+            both_ways(cscan, fn, *args)
     jerked = [a for a in calls["time_at"] if a[0].sddd is not None]
     assert len(jerked) > 5
     for piece, sq in jerked:
-        assert _same(*_both(monkeypatch, cscan, time_at, piece, sq))
+        both_ways(cscan, time_at, piece, sq)
         beyond = np.linspace(piece.s[0] - 1e-3, piece.s[-1] + 1e-3, 257)  # past both ends too
-        assert _same(*_both(monkeypatch, cscan, time_at, piece, beyond))
+        both_ways(cscan, time_at, piece, beyond)
 
 
 def _random_rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
@@ -105,17 +87,15 @@ def _random_rows(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the Python path on inf - inf, overflows
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize(("n", "m"), [(1, 4), (2, 3), (40, 14), (200, 0)])
-def test_recursions_same_floats_on_constructed_rows(cscan, monkeypatch, seed, n, m):
+def test_recursions_same_floats_on_constructed_rows(cscan, both_ways, seed, n, m):
     """The backward and forward passes on random rows with inf / nan / zero / huge entries, no
     stage (N = 1), one stage and no rows (m = 0)."""
     r, w, x_max, h2 = _random_rows(np.random.default_rng(seed), n, m)
-    K, K_py = _both(monkeypatch, cscan, path_speeds._controllable, r, w, x_max, h2)
-    assert _same(K, K_py)
-    x, x_py = _both(monkeypatch, cscan, path_speeds._forward, r, w, K, h2)
-    assert _same(x, x_py)
+    K = both_ways(cscan, path_speeds._controllable, r, w, x_max, h2)
+    both_ways(cscan, path_speeds._forward, r, w, K, h2)
     # upper ends not from the backward pass: negative, nan and inf ones (the clamps' order)
     K = np.random.default_rng(seed).choice([-1.0, 0.0, 0.5, 2.0, np.inf, np.nan], n)
-    assert _same(*_both(monkeypatch, cscan, path_speeds._forward, r, w, K, h2))
+    both_ways(cscan, path_speeds._forward, r, w, K, h2)
 
 
 class _Derivatives:
@@ -130,7 +110,7 @@ class _Derivatives:
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the Python path on 0 / 0, inf - inf
 @pytest.mark.parametrize("seed", range(24))
-def test_rows_same_floats_on_constructed_derivatives(cscan, monkeypatch, seed):
+def test_rows_same_floats_on_constructed_derivatives(cscan, both_ways, seed):
     """The constraint rows and static bound from random q', q'' with still joints (q' = 0), rows
     without u (q' + h q'' = 0), tiny, nan and inf derivatives, a repeated grid point and zero
     limits; with and without a speed bound. Seeds 16-23: clean, one or two joints (the reach
@@ -153,7 +133,7 @@ def test_rows_same_floats_on_constructed_derivatives(cscan, monkeypatch, seed):
     al[0] = 0.0 if seed % 2 and not clean else al[0]
     path = _Derivatives(d1, dd)
     for bound in (None, path_speeds.constant_bound(rng.uniform(0.1, 1.0, n_grid))):
-        assert _same(*_both(monkeypatch, cscan, path_speeds._rows, path, grid, vl, al, bound))
+        both_ways(cscan, path_speeds._rows, path, grid, vl, al, bound)
 
 
 def test_forward_zero_step_raises_as_python(cscan, monkeypatch):
@@ -188,7 +168,7 @@ def _queries(rng: np.random.Generator, piece: TimedPiece) -> np.ndarray:
 @pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")  # the Python path's nan lanes
 @pytest.mark.parametrize("rounds", [0, 2, 8])  # fewer Newton rounds: more lanes left to bisection
 @pytest.mark.parametrize("seed", range(40))
-def test_time_at_same_floats_on_constructed_laws(cscan, monkeypatch, seed, rounds):
+def test_time_at_same_floats_on_constructed_laws(cscan, both_ways, monkeypatch, seed, rounds):
     """Random jerk laws of 2-30 grid points (stalls: zero-length intervals and sd = 0 knots),
     queried inside, at the knots, past the ends and at nan / inf; some with nan / inf
     coefficients, some with a nan or an unsorted stretch in ``s`` (NumPy's search order)."""
@@ -203,9 +183,9 @@ def test_time_at_same_floats_on_constructed_laws(cscan, monkeypatch, seed, round
         inner = piece.s[1:-1]
         inner[rng.integers(0, len(inner))] = np.nan
         inner[: len(inner) // 2] = inner[: len(inner) // 2][::-1].copy()
-    assert _same(*_both(monkeypatch, cscan, piece.time_at, sq))
-    assert _same(*_both(monkeypatch, cscan, piece.time_at, sq[::-1]))  # unsorted, and a strided view
-    assert _same(*_both(monkeypatch, cscan, piece.time_at, np.array([])))
+    both_ways(cscan, piece.time_at, sq)
+    both_ways(cscan, piece.time_at, sq[::-1])  # unsorted, and a strided view
+    both_ways(cscan, piece.time_at, np.array([]))
 
 
 def _cycling_piece() -> TimedPiece:
@@ -218,14 +198,13 @@ def _cycling_piece() -> TimedPiece:
 
 
 @pytest.mark.parametrize("rounds", [0, 1, 3, 4, 7, 8, 9])
-def test_time_at_two_cycle_and_bisection_same_floats(cscan, monkeypatch, rounds):
+def test_time_at_two_cycle_and_bisection_same_floats(cscan, both_ways, monkeypatch, rounds):
     """Newton's stop on a two-cycle at both parities of the rounds left (the round count moved),
     and the bisection of the lanes it leaves (lane C)."""
     monkeypatch.setattr(trajectory, "_NEWTON_ROUNDS", rounds)
     piece = _cycling_piece()
     sq = np.array([0.5, 1.0 + 1e-15, 4.0])
-    out, out_py = _both(monkeypatch, cscan, piece.time_at, sq)
-    assert _same(out, out_py)
+    out = both_ways(cscan, piece.time_at, sq)
     # lane C's cubic is below zero on all of [0, h = 2]: bisected towards h, away from 0 and 1
     assert 1.99 < out[2] - piece.t[2] < 2.0
 
