@@ -436,12 +436,9 @@ def build_scene(
     contact = contact or ContactSettings()
     builder, plant, scene_graph, arm = _add_arm(spec, time_step, builder, with_scene_graph)
     flange = plant.GetFrameByName(spec.flange_frame, arm)
-    pen_body, tip_frame, tip_geometry, held = _add_pen(
-        plant, spec, arm, flange, contact if with_contact else None, pen_mass_kg, holder
-    )
-    table_body, paper_geometry = (None, None)
-    if with_table:
-        table_body, paper_geometry = _add_table(plant, spec, contact)
+    pen_contact = contact if with_contact else None
+    pen_body, tip_frame, tip_geometry, held = _add_pen(plant, spec, arm, flange, pen_contact, pen_mass_kg, holder)
+    table_body, paper_geometry = _add_table(plant, spec, contact) if with_table else (None, None)
     if scene_graph is not None:
         pen_bodies = [pen_body] if held is None else [pen_body, held[0]]
         _filter_collisions(plant, scene_graph, arm, pen_bodies, table_body, paper_geometry)
