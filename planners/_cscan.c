@@ -24,20 +24,31 @@ static int row_width(Py_ssize_t nr, Py_ssize_t nw, Py_ssize_t stages, Py_ssize_t
     return 0;
 }
 
+/* The arguments of both recursions, (r, w, a, h2, out): a and out (N,), h2 (N-1,), r and w (N-1, m).
+ * Their buffers held in v (release_all(v, 5) after use), N and m set; -1 with an exception on bad ones. */
+static int recursion_args(PyObject *const *args, Py_ssize_t nargs, const char *fname, const char *const names[5],
+                          Py_buffer v[5], Py_ssize_t *N, Py_ssize_t *m) {
+    Py_ssize_t n[5];
+    if (check_args(nargs, 5, fname) < 0 || get_all(args, v, n, 5, "rrrrw", names) < 0) {
+        return -1;
+    }
+    *N = n[2];
+    if (n[3] != *N - 1 || n[4] != *N || *N < 1 || row_width(n[0], n[1], *N - 1, m) < 0) {
+        if (!PyErr_Occurred()) {
+            PyErr_Format(PyExc_ValueError, "%s: %s (N,), h2 (N-1,), %s (N,) with N >= 1", fname, names[2], names[4]);
+        }
+        release_all(v, 5);
+        return -1;
+    }
+    return 0;
+}
+
 /* planners.path_speeds._controllable: controllable(r, w, x_max, h2, K_out). */
 static PyObject *controllable(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     static const char *const names[] = {"r", "w", "x_max", "h2", "K"};
     Py_buffer v[5];
-    Py_ssize_t n[5], m;
-    if (check_args(nargs, 5, "controllable") < 0 || get_all(args, v, n, 5, "rrrrw", names) < 0) {
-        return NULL;
-    }
-    Py_ssize_t N = n[2];
-    if (n[3] != N - 1 || n[4] != N || N < 1 || row_width(n[0], n[1], N - 1, &m) < 0) {
-        if (!PyErr_Occurred()) {
-            PyErr_SetString(PyExc_ValueError, "controllable: x_max (N,), h2 (N-1,), K (N,) with N >= 1");
-        }
-        release_all(v, 5);
+    Py_ssize_t N, m;
+    if (recursion_args(args, nargs, "controllable", names, v, &N, &m) < 0) {
         return NULL;
     }
     const double *r = v[0].buf, *w = v[1].buf, *xm = v[2].buf, *h2 = v[3].buf;
@@ -71,16 +82,8 @@ static PyObject *controllable(PyObject *self, PyObject *const *args, Py_ssize_t 
 static PyObject *forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     static const char *const names[] = {"r", "w", "K", "h2", "x"};
     Py_buffer v[5];
-    Py_ssize_t n[5], m;
-    if (check_args(nargs, 5, "forward") < 0 || get_all(args, v, n, 5, "rrrrw", names) < 0) {
-        return NULL;
-    }
-    Py_ssize_t N = n[2];
-    if (n[3] != N - 1 || n[4] != N || N < 1 || row_width(n[0], n[1], N - 1, &m) < 0) {
-        if (!PyErr_Occurred()) {
-            PyErr_SetString(PyExc_ValueError, "forward: K (N,), h2 (N-1,), x (N,) with N >= 1");
-        }
-        release_all(v, 5);
+    Py_ssize_t N, m;
+    if (recursion_args(args, nargs, "forward", names, v, &N, &m) < 0) {
         return NULL;
     }
     const double *r = v[0].buf, *w = v[1].buf, *K = v[2].buf, *h2 = v[3].buf;
