@@ -1,7 +1,7 @@
-/* planners._cjerk: the numeric heart of the dense jerk check (planners.retime._jerk_check) in C
+/* planners._cjerk: the numeric heart of the dense jerk check (planners.dense_check.jerk_check) in C
  * (optional; see planners/_accel.py).
  *
- * The compiled twin of planners.retime._check_ratios, which stays the reference and the fallback:
+ * The compiled twin of planners.dense_check.check_ratios, which stays the reference and the fallback:
  * the same floating-point operations in the same order (built with -O2 -ffp-contract=off
  * -fno-fast-math: no FMA, no reassociation), so the same floats bit for bit, nan and inf included
  * (tests/planners/test_cjerk.py compares both on every call of real plans). NumPy's element rules
@@ -238,7 +238,7 @@ static int law_dominated(const Spline *sp, const double *lw, const double *sd3, 
     return fabs(jk.law[side % 2]) >= fabs(jk.shape[side / 2]);
 }
 
-/* ratios(x, c, law, sd3, limits, out, vel) -> (rj, law_dominated): planners.retime._check_ratios.
+/* ratios(x, c, law, sd3, limits, out, vel) -> (rj, law_dominated): planners.dense_check.check_ratios.
  * x (K+1,) and c (4, K, n) the spline's breakpoints and coefficients, law (5, m) from law(), sd3
  * (m,) its sd ** 3, limits (3, n) v_max, a_max, j_max; out (3, m) gets each sample's velocity
  * ratio (the joints'), acceleration ratio and jerk ratio, vel (m, n) (or None) the joint
@@ -281,7 +281,7 @@ static PyMethodDef methods[] = {
     {"law", (PyCFunction)(void (*)(void))law, METH_FASTCALL,
      "law(tl, t, s, sd, sdd, sddd, out): TimedPiece.law(tl) and the left interval's jerk into out (5, len(tl))."},
     {"ratios", (PyCFunction)(void (*)(void))ratios, METH_FASTCALL,
-     "ratios(x, c, law, sd3, limits, out, vel) -> (rj, law_dominated): planners.retime._check_ratios."},
+     "ratios(x, c, law, sd3, limits, out, vel) -> (rj, law_dominated): planners.dense_check.check_ratios."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -135,7 +135,8 @@ def _jerk_check_before(
     tip_gain: TipGain | None,
     target: float,
 ) -> dense_check.Check:
-    """planners.dense_check.jerk_check (then retime._jerk_check) before P2 of issue 13 ((len(tl), n) arrays from four CubicSpline calls)."""
+    """planners.dense_check.jerk_check (then retime._jerk_check) before P2 of issue 13 ((len(tl), n)
+    arrays from four CubicSpline calls)."""
     n = max(int(math.ceil(piece.duration * rate_hz)) + 1, 2)
     tl = np.concatenate([np.linspace(0.0, piece.duration, n), piece.t, piece.time_at(piece.path.x)])
     s, sd, sdd, sddd = piece.law(tl)
